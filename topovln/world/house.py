@@ -98,7 +98,9 @@ class Room:
         return (self.x1 - self.x0) * (self.y1 - self.y0)
 
     def contains(self, x: float, y: float, margin: float = 0.0) -> bool:
-        return (self.x0 + margin <= x <= self.x1 - margin) and (self.y0 + margin <= y <= self.y1 - margin)
+        return (self.x0 + margin <= x <= self.x1 - margin) and (
+            self.y0 + margin <= y <= self.y1 - margin
+        )
 
 
 @dataclass(frozen=True)
@@ -116,9 +118,14 @@ class Door:
 
 @dataclass(frozen=True)
 class Furniture:
-    """A piece of furniture: footprint ``size`` (sx, sy) before rotation, ``height``, centre
-    ``(x, y)`` on the floor, ``yaw`` a multiple of pi/2 (its front faces yaw + pi/2... see
-    generator), in room ``room``."""
+    """A box-shaped piece of furniture in room ``room``, standing on the floor.
+
+    In its own frame the piece is ``size = (width, depth)`` metres: width along local x, depth
+    along local y, and its front (where a person stands or sits to use it) faces local +y. The
+    local frame is turned by ``yaw`` (counter-clockwise, a multiple of pi/2) and centred on
+    ``(x, y)``, so the front faces world yaw ``yaw + pi/2``: a piece with its back to a wall at
+    the room's low-y side has yaw 0, one against the high-x wall has yaw pi/2. ``height`` is its
+    top above the floor."""
 
     id: int
     category: str
@@ -141,7 +148,10 @@ class Furniture:
 
 @dataclass(frozen=True)
 class WallSegment:
-    """A wall box: centre (x, y), extent (sx, sy) on the floor, from the floor to ``height``."""
+    """A wall box: centre (x, y), extent (sx, sy) on the floor, from the floor to ``height``.
+
+    A wall between two rooms is two boxes of half the wall thickness, one facing each room in that
+    room's wall material; ``room`` is the room a box faces, -1 for the outer skin of the house."""
 
     x: float
     y: float
@@ -149,6 +159,7 @@ class WallSegment:
     sy: float
     height: float
     material: Material
+    room: int = -1
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,613 @@
+"""Planner models on synthetic graphs: shapes, masking, teacher forcing, decoding, training."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from topovln import keys
+from topovln.modules.planner import (
+    CMTP,
+    PLAN_START,
+    PLAN_TARGET,
+    VARIANTS,
+    GNNPlanner,
+    PlannerConfig,
+    PlannerInputs,
+    PlannerModule,
+    StepOutput,
+    build_planner,
+    param_groups,
+)
+from topovln.modules.planner.actions import action_log_probs, choose_actions
+from topovln.modules.planner.decoding import beam_search, greedy_decode
+from topovln.modules.planner.gnn import GNN
+from topovln.modules.planner.loss import step_loss
+
+CMTP_VARIANTS = [v for v in VARIANTS if v != "gnn"]
+F_DIM = 16
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """These models are tiny: a second intra-op thread only adds spin-waiting on a busy machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def cpu_config(**overrides) -> PlannerConfig:
+    base = dict(node_feat_dim=F_DIM, vocab_size=50, max_instr_len=32, dropout=0.0)
+    return PlannerConfig.preset("cpu", **{**base, **overrides})
+
+
+def random_batch(
+    seed: int, b: int = 4, n_max: int = 7, l_max: int = 9, t_max: int = 5, pad: int = 0
+) -> TensorDict:
+    """Ring graphs (both directions plus a few chords) with walks along the ring as paths.
+
+    `pad` extra node, edge and token slots are filled with garbage behind their masks.
+    """
+    rng = np.random.default_rng(seed)
+    n_slots, e_slots, l_slots = n_max + pad, 3 * n_max + pad, l_max + pad
+    feat = rng.normal(size=(b, n_slots, F_DIM)).astype(np.float32)  # garbage where masked
+    node_mask = np.zeros((b, n_slots), bool)
+    edge_index = rng.integers(0, n_slots, (b, e_slots, 2))
+    edge_cat = rng.integers(0, 24, (b, e_slots))
+    edge_mask = np.zeros((b, e_slots), bool)
+    tokens = rng.integers(1, 50, (b, l_slots))
+    token_mask = np.zeros((b, l_slots), bool)
+    path = -np.ones((b, t_max), np.int64)
+    for i in range(b):
+        n = int(rng.integers(3, n_max + 1))
+        node_mask[i, :n] = True
+        edges = [(j, (j + 1) % n) for j in range(n)] + [(j, (j - 1) % n) for j in range(n)]
+        edges += [(0, n // 2)] if n > 3 else []
+        edge_index[i, : len(edges)] = edges
+        edge_mask[i, : len(edges)] = True
+        token_mask[i, : int(rng.integers(2, l_max + 1))] = True
+        t, s = int(rng.integers(1, t_max + 1)), int(rng.integers(0, n))
+        path[i, :t] = [(s + k) % n for k in range(t)]
+    return TensorDict(
+        {
+            keys.MAP_NODE_FEAT: torch.from_numpy(feat),
+            keys.MAP_NODE_MASK: torch.from_numpy(node_mask),
+            keys.MAP_EDGE_INDEX: torch.from_numpy(edge_index),
+            keys.MAP_EDGE_CAT: torch.from_numpy(edge_cat),
+            keys.MAP_EDGE_MASK: torch.from_numpy(edge_mask),
+            keys.INSTR_TOKENS: torch.from_numpy(tokens),
+            keys.INSTR_MASK: torch.from_numpy(token_mask),
+            PLAN_TARGET: torch.from_numpy(path),
+            PLAN_START: torch.from_numpy(path[:, 0].copy()),
+        },
+        batch_size=[b],
+    )
+
+
+def valid_edges(td: TensorDict, i: int) -> list[list[int]]:
+    return td[keys.MAP_EDGE_INDEX][i][td[keys.MAP_EDGE_MASK][i]].tolist()
+
+
+def pairs(nodes: list[int]) -> list[tuple[int, int]]:
+    return list(zip(nodes[:-1], nodes[1:], strict=True))
+
+
+def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
+    """`td` with `pad` extra garbage node, edge and token slots behind the masks."""
+    rng = np.random.default_rng(seed)
+    out = td.clone()
+    for key, fill in (
+        (keys.MAP_NODE_FEAT, lambda s: rng.normal(size=s).astype(np.float32)),
+        (keys.MAP_NODE_MASK, lambda s: np.zeros(s, bool)),
+        (keys.MAP_EDGE_INDEX, lambda s: rng.integers(0, td[keys.MAP_NODE_MASK].shape[1] + pad, s)),
+        (keys.MAP_EDGE_CAT, lambda s: rng.integers(0, 24, s)),
+        (keys.MAP_EDGE_MASK, lambda s: np.zeros(s, bool)),
+        (keys.INSTR_TOKENS, lambda s: rng.integers(1, 50, s)),
+        (keys.INSTR_MASK, lambda s: np.zeros(s, bool)),
+    ):
+        value = td[key]
+        shape = (value.shape[0], pad, *value.shape[2:])
+        out.set(key, torch.cat([value, torch.as_tensor(fill(shape))], 1), inplace=False)
+    return out
+
+
+# --- config ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"variant": "cmtp_x"}, "variant='cmtp_x'"),
+        ({"n_heads": 3}, "n_heads=3"),
+        ({"gnn_out_dim": 64}, "gnn_out_dim=64"),
+        ({"dropout": 1.0}, "dropout=1.0"),
+        ({"cross_layers": 0}, "cross_layers=0"),
+        ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
+        ({"max_steps": 40}, "n_traj_positions=32"),
+    ],
+)
+def test_config_rejects_bad_values_naming_the_field(overrides, message) -> None:
+    with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+        cpu_config(**overrides)
+
+
+def test_presets_and_unknown_override() -> None:
+    assert PlannerConfig.preset("paper").d_model == 768
+    assert PlannerConfig.preset("cpu", variant="gnn", gnn_out_dim=64).gnn_out_dim == 64
+    with pytest.raises(ValueError, match="unknown fields"):
+        PlannerConfig.preset("cpu", widht=3)
+
+
+# --- GNN ------------------------------------------------------------------------------------
+
+
+def graph_args(td: TensorDict) -> tuple[torch.Tensor, ...]:
+    i = PlannerInputs.from_tensordict(td)
+    return i.node_feat, i.node_mask, i.edge_index, i.edge_cat, i.edge_mask
+
+
+def test_gn_block_sums_only_valid_entries() -> None:
+    """Incoming-edge sums per node and node/edge sums per graph see valid entries only."""
+    td = random_batch(0, pad=3)
+    cfg = cpu_config()
+    gnn = GNN(cfg).train()
+    seen: dict[str, torch.Tensor] = {}
+    block = gnn.blocks[0]
+    block.phi_e.register_forward_hook(lambda m, i, o: seen.__setitem__("e", o))
+    block.phi_v.register_forward_hook(lambda m, i, o: seen.update(v_in=i[0], v=o))
+    block.phi_u.register_forward_hook(lambda m, i, o: seen.__setitem__("u_in", i[0]))
+    _, node_mask, edge_index, _, edge_mask = graph_args(td)
+    gnn(*graph_args(td))
+    e_dim, v_dim, u_dim = cfg.gnn_edge_dim, cfg.gnn_node_dim, cfg.gnn_global_dim
+    valid_edges = edge_mask.nonzero().tolist()
+    valid_nodes = node_mask.nonzero().tolist()
+    assert seen["e"].shape[0] == len(valid_edges) and seen["v"].shape[0] == len(valid_nodes)
+    incoming = seen["v_in"][:, v_dim : v_dim + e_dim]  # phi_v input: [v, sum of edges in, u]
+    for row, (b, n) in enumerate(valid_nodes):
+        into = [
+            seen["e"][r]
+            for r, (eb, e) in enumerate(valid_edges)
+            if eb == b and edge_index[b, e, 1] == n
+        ]
+        torch.testing.assert_close(incoming[row], sum(into, torch.zeros(e_dim)))
+    node_sums = seen["u_in"][:, u_dim : u_dim + v_dim]  # phi_u input: [u, sum v, sum e]
+    edge_sums = seen["u_in"][:, u_dim + v_dim :]
+    for b in range(node_mask.shape[0]):
+        rows_v = [r for r, (nb, _) in enumerate(valid_nodes) if nb == b]
+        rows_e = [r for r, (eb, _) in enumerate(valid_edges) if eb == b]
+        torch.testing.assert_close(node_sums[b], seen["v"][rows_v].sum(0))
+        torch.testing.assert_close(edge_sums[b], seen["e"][rows_e].sum(0))
+
+
+@pytest.mark.parametrize("mode", ["train", "eval"])
+def test_gnn_ignores_padding_even_in_batchnorm(mode: str) -> None:
+    td = random_batch(1)
+    gnn = GNN(cpu_config())
+    gnn.train(mode == "train")
+    out = gnn(*graph_args(td))
+    out_padded = gnn(*graph_args(padded_like(td, pad=4, seed=2)))
+    mask = td[keys.MAP_NODE_MASK]
+    torch.testing.assert_close(out_padded[:, : mask.shape[1]], out)
+    assert (out_padded[:, mask.shape[1] :] == 0).all() and (out[~mask] == 0).all()
+
+
+def test_gnn_training_needs_two_graphs() -> None:
+    with pytest.raises(ValueError, match="at least 2|>= 2 graphs"):
+        GNN(cpu_config()).train()(*graph_args(random_batch(0, b=1)))
+
+
+def test_teacher_forcing_checks_the_target_path() -> None:
+    td = random_batch(0, t_max=7)
+    model = build_planner(cpu_config()).eval()
+    longest = int((td[PLAN_TARGET] >= 0).sum(1).max())
+    assert model.forward_teacher_forced(td).node_logits.shape[1] == longest  # padding trimmed
+    gap = td[PLAN_TARGET].clone()
+    gap[0, 1], gap[0, 2] = -1, 0
+    with pytest.raises(ValueError, match="followed only by -1"):
+        model.forward_teacher_forced(td.clone().set(PLAN_TARGET, gap))
+    with pytest.raises(ValueError, match="differs from the first node"):
+        model.forward_teacher_forced(td.clone().set(PLAN_START, td[PLAN_START] + 1))
+
+
+def test_gnn_rejects_unknown_edge_categories() -> None:
+    td = random_batch(0)
+    cats = td[keys.MAP_EDGE_CAT].clone()
+    cats[1, 0] = 24
+    with pytest.raises(ValueError, match=r"edge categories span 0..24, expected 0..23"):
+        GNN(cpu_config()).eval()(*graph_args(td.set(keys.MAP_EDGE_CAT, cats)))
+
+
+def test_inputs_reject_edges_to_padded_nodes() -> None:
+    td = random_batch(0)
+    mask = td[keys.MAP_NODE_MASK].clone()
+    mask[0, 1] = False
+    td[keys.MAP_NODE_MASK] = mask
+    with pytest.raises(ValueError, match="edge_index: valid edges of samples \\[0\\]"):
+        PlannerInputs.from_tensordict(td)
+
+
+# --- shapes, padding, teacher forcing -------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_shapes_for_every_variant(variant: str) -> None:
+    td = random_batch(3)
+    model = build_planner(cpu_config(variant=variant))
+    out = model.forward_teacher_forced(td)
+    out.loss.backward()
+    assert out.loss.ndim == 0 and torch.isfinite(out.loss)
+    b, n = td[keys.MAP_NODE_MASK].shape
+    t = int((td[PLAN_TARGET] >= 0).sum(1).max())
+    if variant == "gnn":
+        assert out.goal_logits.shape == (b, n)
+    else:
+        assert out.node_logits.shape == (b, t, n) and out.target.shape == (b, t)
+        assert (out.stop_logit is None) == (variant in ("cmtp_r", "cmtp_ns"))
+        length = (td[PLAN_TARGET] >= 0).sum(1)
+        assert (out.step_mask.sum(1) == (length - 1 if variant == "cmtp_ns" else length)).all()
+    missing = [name for name, p in model.named_parameters() if p.grad is None]
+    assert not missing, f"parameters without gradient: {missing}"
+    model.eval()
+    planner = PlannerModule(model, model.config)
+    assert PLAN_START in planner.in_keys and keys.MAP_EDGE_CAT in planner.in_keys
+    assert planner.out_keys == [keys.PLAN_NODES, keys.PLAN_LENGTH]
+    result = planner(td.exclude(PLAN_TARGET))
+    nodes, length = result[keys.PLAN_NODES], result[keys.PLAN_LENGTH]
+    assert nodes.shape == (b, 21) and nodes.dtype == torch.int64 and length.shape == (b,)
+    assert (nodes[:, 0] == td[PLAN_START]).all()
+    assert ((nodes >= 0).sum(1) == length).all()
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_padding_does_not_change_outputs(variant: str) -> None:
+    td = random_batch(4)
+    padded = padded_like(td, pad=5, seed=5)
+    model = build_planner(cpu_config(variant=variant)).eval()
+    a, b = model.forward_teacher_forced(td), model.forward_teacher_forced(padded)
+    n = td[keys.MAP_NODE_MASK].shape[1]
+    torch.testing.assert_close(a.loss, b.loss)
+    if variant == "gnn":
+        torch.testing.assert_close(b.goal_logits[:, :n], a.goal_logits)
+    else:
+        torch.testing.assert_close(b.node_logits[..., :n], a.node_logits)
+        assert (b.node_logits[..., n:] == -torch.inf).all()
+        if a.stop_logit is not None:
+            torch.testing.assert_close(b.stop_logit, a.stop_logit)
+    plan_a = PlannerModule(model, model.config)(td)[keys.PLAN_NODES]
+    plan_b = PlannerModule(model, model.config)(padded)[keys.PLAN_NODES]
+    assert torch.equal(plan_a, plan_b)
+
+
+@pytest.mark.parametrize("variant", CMTP_VARIANTS)
+def test_teacher_forced_logits_equal_step_by_step(variant: str) -> None:
+    td = random_batch(6, t_max=4)
+    model = build_planner(cpu_config(variant=variant)).eval()
+    out = model.forward_teacher_forced(td)
+    inputs = PlannerInputs.from_tensordict(td)
+    path = td[PLAN_TARGET]
+    for s in range(out.step_mask.shape[1]):
+        rows = out.step_mask[:, s]
+        if not rows.any():
+            continue
+        step = model(inputs, path[:, : s + 1])  # rows past their path end are ignored
+        torch.testing.assert_close(step.node_logits[rows], out.node_logits[rows, s])
+        if step.stop_logit is not None:
+            torch.testing.assert_close(step.stop_logit[rows], out.stop_logit[rows, s])
+
+
+def test_teacher_forced_targets_per_variant() -> None:
+    td = random_batch(7)
+    path = td[PLAN_TARGET]
+    n = td[keys.MAP_NODE_MASK].shape[1]
+    length = (path >= 0).sum(1)
+    for variant in CMTP_VARIANTS:
+        out = build_planner(cpu_config(variant=variant)).eval().forward_teacher_forced(td)
+        for i, t in enumerate(length.tolist()):
+            expect = path[i, 1:t].tolist() + ([] if variant == "cmtp_ns" else [n])
+            assert out.target[i][out.step_mask[i]].tolist() == expect
+
+
+# --- neighbours_only ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", CMTP_VARIANTS)
+def test_neighbours_only_masks_non_neighbours(variant: str) -> None:
+    td = random_batch(8)
+    model = build_planner(cpu_config(variant=variant, neighbours_only=True)).eval()
+    out = model.forward_teacher_forced(td)
+    path = td[PLAN_TARGET]
+    for b, s in out.step_mask.nonzero().tolist():
+        last = int(path[b, s])
+        allowed = {d for src, d in valid_edges(td, b) if src == last}
+        allowed |= {last} if variant == "cmtp_r" else set()
+        assert set(torch.isfinite(out.node_logits[b, s]).nonzero()[:, 0].tolist()) == allowed
+        if out.stop_logit is not None:
+            assert torch.isfinite(out.stop_logit[b, s])
+    n_nodes = int(td[keys.MAP_NODE_MASK][0].sum())
+    assert n_nodes > 4  # 0 -> n // 2 + 1 -> 0 are two non-edges
+    bad = td.exclude(PLAN_START)
+    bad[PLAN_TARGET] = torch.cat([torch.tensor([[0, n_nodes // 2 + 1, 0, -1, -1]]), path[1:]])
+    with pytest.raises(ValueError, match=r"\[\[0, 0\], \[0, 1\]\] is no out-neighbour"):
+        model.forward_teacher_forced(bad)
+
+
+@pytest.mark.parametrize(("variant", "allowed"), [("cmtp", []), ("cmtp_r", [1]), ("cmtp_ns", [1])])
+def test_neighbours_only_at_a_dead_end(variant: str, allowed: list[int]) -> None:
+    """Node 1 has no out-edge: cmtp may only stop, cmtp_r stops by repeating, cmtp_ns waits."""
+    td = random_batch(8)
+    edge_mask = td[keys.MAP_EDGE_MASK].clone()
+    edge_mask[0] = False
+    edge_mask[0, 0] = True  # the ring's edge 0 -> 1
+    td[keys.MAP_EDGE_MASK] = edge_mask
+    model = build_planner(cpu_config(variant=variant, neighbours_only=True)).eval()
+    prefix = torch.tensor([[0, 1]]).expand(4, 2)
+    out = model(PlannerInputs.from_tensordict(td), prefix)
+    assert torch.isfinite(out.node_logits[0]).nonzero()[:, 0].tolist() == allowed
+
+
+# --- decoding -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("variant", "node_logits", "stop_logit", "last", "expect"),
+    [
+        ("cmtp", [1.0, 2.0, 0.0], 3.0, 0, 3),  # [STOP] has the top logit
+        ("cmtp", [1.0, 2.0, 0.0], 1.0, 0, 1),
+        ("cmtp_bce", [0.0, 9.0, 0.0], 0.1, 0, 3),  # sigmoid(0.1) > 0.5 stops
+        ("cmtp_bce", [0.0, 9.0, 0.0], -0.1, 0, 1),
+        ("cmtp_r", [0.0, 5.0, 1.0], None, 1, 3),  # the last node again means stop
+        ("cmtp_r", [0.0, 5.0, 1.0], None, 0, 1),
+        ("cmtp_ns", [0.0, 5.0, 1.0], None, 1, 1),  # never stops
+    ],
+)
+def test_action_spaces(variant, node_logits, stop_logit, last, expect) -> None:
+    logits = torch.tensor([node_logits])
+    stop = None if stop_logit is None else torch.tensor([stop_logit])
+    lp = action_log_probs(variant, logits, stop, torch.tensor([last]))
+    torch.testing.assert_close(lp.exp().sum(1), torch.ones(1))
+    assert choose_actions(variant, logits, stop, torch.tensor([last])).item() == expect
+
+
+def test_bce_loss_is_half_node_ce_half_stop_bce() -> None:
+    node_logits = torch.tensor([[2.0, 0.0, -1.0], [0.5, 1.5, 0.0], [0.0, 0.0, 3.0]])
+    stop_logit = torch.tensor([-1.0, 0.5, 2.0])
+    target = torch.tensor([0, 1, 3])  # node, node, stop (N = 3)
+    loss = step_loss("cmtp_bce", node_logits, stop_logit, torch.zeros(3, dtype=torch.long), target)
+    ce = torch.nn.functional.cross_entropy(node_logits[:2], target[:2])
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(
+        stop_logit, torch.tensor([0.0, 0.0, 1.0])
+    )
+    torch.testing.assert_close(loss, 0.5 * ce + 0.5 * bce)
+
+
+@dataclass
+class _Variant:
+    variant: str
+
+
+class ScriptedPlanner:
+    """Stands in for CMTP in decoding: walks node k -> k + 1 and signals stop after `stop_at`
+    nodes (high [STOP] logit, a repeated node for cmtp_r, nothing for cmtp_ns)."""
+
+    def __init__(self, variant: str, n: int, stop_at: int) -> None:
+        self.config, self.n, self.stop_at = _Variant(variant), n, stop_at
+        self.calls = 0
+
+    def step(self, context, prefix: torch.Tensor) -> StepOutput:
+        self.calls += 1
+        k = prefix.shape[0]
+        last = prefix[:, -1]
+        stopping = torch.full((k,), prefix.shape[1] >= self.stop_at) & (context.flag < 1)
+        choice = torch.where(
+            stopping & (self.config.variant == "cmtp_r"), last, (last + 1) % self.n
+        )
+        logits = torch.zeros(k, self.n).scatter(1, choice[:, None], 5.0)
+        stop = torch.where(stopping, 10.0, -10.0)
+        has_stop = self.config.variant in ("cmtp", "cmtp_bce")
+        return StepOutput(logits, stop if has_stop else None, None)
+
+
+@dataclass
+class FlagContext:
+    """A scripted context: one float flag per sample (flag 1 = never stop)."""
+
+    flag: torch.Tensor
+
+    def select(self, rows: torch.Tensor) -> FlagContext:
+        return FlagContext(self.flag[rows])
+
+
+@pytest.mark.parametrize(
+    ("variant", "expect_len"), [("cmtp", 3), ("cmtp_bce", 3), ("cmtp_r", 3), ("cmtp_ns", 21)]
+)
+def test_greedy_decoding_stops_per_variant(variant: str, expect_len: int) -> None:
+    model = ScriptedPlanner(variant, n=30, stop_at=3)
+    context = FlagContext(torch.tensor([0.0, 1.0]))  # sample 1 never stops
+    plan, length = greedy_decode(model, context, torch.tensor([4, 7]), max_steps=20)
+    assert length.tolist() == [expect_len, 21]
+    assert plan[0, :expect_len].tolist() == [4 + i for i in range(expect_len)]
+    assert (plan[0, expect_len:] == -1).all()
+    assert plan[1].tolist() == [(7 + i) % 30 for i in range(21)]
+    assert model.calls == 20
+
+
+def test_beam_search_finds_a_likelier_plan_than_greedy() -> None:
+    class TwoWay:
+        """From 0: node 1 (p ~ 0.5) or node 2 (p ~ 0.4); after 1 everything is uniform, after 2
+        STOP is nearly certain. Greedy takes 1; a beam of 2 finds [0, 2]."""
+
+        config = _Variant("cmtp")
+
+        def step(self, context, prefix: torch.Tensor) -> StepOutput:
+            k = prefix.shape[0]
+            logits = torch.full((k, 6), -30.0)
+            stop = torch.full((k,), -30.0)
+            for i, last in enumerate(prefix[:, -1].tolist()):
+                if last == 0:
+                    logits[i, 1], logits[i, 2], stop[i] = 0.0, -0.22, -1.6
+                elif last == 1:
+                    logits[i], stop[i] = 0.0, 0.0
+                else:
+                    stop[i] = 10.0
+            return StepOutput(logits, stop, None)
+
+    context = FlagContext(torch.zeros(1))
+    start = torch.tensor([0])
+    greedy, _ = greedy_decode(TwoWay(), context, start, max_steps=5)
+    beam, length = beam_search(TwoWay(), context, start, max_steps=5, beam_width=2)
+    assert greedy[0, :2].tolist() == [0, 1]
+    assert beam[0].tolist()[:3] == [0, 2, -1] and length.tolist() == [2]
+
+
+@pytest.mark.parametrize("variant", CMTP_VARIANTS)
+def test_real_models_decode_valid_plans(variant: str) -> None:
+    td = random_batch(9)
+    model = build_planner(cpu_config(variant=variant, neighbours_only=True)).eval()
+    inputs = PlannerInputs.from_tensordict(td)
+    for beam in (1, 3):
+        plan, length = model.plan(inputs, max_steps=6, beam_width=beam)
+        assert plan.shape == (4, 7)
+        if variant == "cmtp_ns":
+            assert (length == 7).all()
+        for i in range(4):
+            nodes = plan[i, : length[i]].tolist()
+            edges = set(map(tuple, valid_edges(td, i)))
+            assert nodes[0] == int(td[PLAN_START][i])
+            assert all((a, b) in edges for a, b in pairs(nodes))  # no repeats either
+
+
+def test_gnn_baseline_plans_shortest_paths_to_its_goal() -> None:
+    td = random_batch(10, b=6, n_max=9)
+    model = build_planner(cpu_config(variant="gnn")).eval()
+    inputs = PlannerInputs.from_tensordict(td)
+    logits = model(inputs)
+    plan, length = model.plan(inputs)
+    for i in range(6):
+        nodes = plan[i, : length[i]].tolist()
+        graph = nx.DiGraph(valid_edges(td, i))
+        assert nodes[0] == int(inputs.start[i])
+        assert nodes[-1] == int(logits[i].argmax())  # every node of a ring is reachable
+        assert all(graph.has_edge(a, b) for a, b in pairs(nodes))
+        assert len(nodes) - 1 == nx.shortest_path_length(graph, nodes[0], nodes[-1])
+
+
+# --- attention, parameters, determinism -----------------------------------------------------
+
+
+def test_first_cross_layer_attention_is_returned() -> None:
+    td = random_batch(11)
+    model = build_planner(cpu_config()).eval()
+    inputs = PlannerInputs.from_tensordict(td)
+    out = model(inputs, td[PLAN_TARGET][:, :1], return_attention=True)
+    b, n = inputs.node_mask.shape
+    attn = out.attention  # [B, heads, N + STOP, L]
+    assert attn.shape == (b, 4, n + 1, inputs.tokens.shape[1])
+    torch.testing.assert_close(attn.sum(-1), torch.ones(b, 4, n + 1))
+    assert (attn.permute(0, 3, 1, 2)[~inputs.token_mask] == 0).all()  # padded tokens
+    assert model(inputs, td[PLAN_TARGET][:, :1]).attention is None
+
+
+def test_plan_order_reaches_the_map_tokens() -> None:
+    """The trajectory position embeddings tell [0, 1] from [1, 0]."""
+    td = random_batch(11)
+    model = build_planner(cpu_config()).eval()
+    inputs = PlannerInputs.from_tensordict(td)
+    a = model(inputs, torch.tensor([[0, 1]]).expand(4, 2)).node_logits
+    b = model(inputs, torch.tensor([[1, 0]]).expand(4, 2)).node_logits
+    assert not torch.allclose(a, b)
+
+
+def test_param_groups_skip_biases_and_norm_weights() -> None:
+    model = build_planner(cpu_config())
+    decay, no_decay = param_groups(model, 0.01)
+    decayed = {id(p) for p in decay["params"]}
+    kept = {id(p) for p in no_decay["params"]}
+    assert len(decayed) + len(kept) == len(list(model.parameters())) and not decayed & kept
+    for module in model.modules():
+        if isinstance(module, (torch.nn.LayerNorm, torch.nn.BatchNorm1d)):
+            assert {id(module.weight), id(module.bias)} <= kept
+        elif isinstance(module, torch.nn.Linear):
+            assert id(module.weight) in decayed and id(module.bias) in kept
+        elif isinstance(module, torch.nn.Embedding):
+            assert id(module.weight) in decayed
+    assert id(model.stop_token) in decayed
+    assert decay["weight_decay"] == 0.01 and no_decay["weight_decay"] == 0.0
+
+
+def test_build_is_deterministic_and_leaves_global_rng() -> None:
+    torch.manual_seed(123)
+    before = torch.rand(1)
+    torch.manual_seed(123)
+    a = build_planner(cpu_config(), seed=5)
+    assert torch.rand(1) == before
+    b, c = build_planner(cpu_config(), seed=5), build_planner(cpu_config(), seed=6)
+    sa, sb, sc = a.state_dict(), b.state_dict(), c.state_dict()
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert not all(torch.equal(sa[k], sc[k]) for k in sa)
+    assert isinstance(a, CMTP) and isinstance(build_planner(cpu_config(variant="gnn")), GNNPlanner)
+
+
+# --- training -------------------------------------------------------------------------------
+
+
+def rule_dataset(n_graphs: int = 8) -> TensorDict:
+    """Paths set by the instruction: token 1 + k means "walk k steps clockwise" (k = 1..3),
+    token 10 + k "walk k steps anticlockwise"; the start comes from the seed."""
+    td = random_batch(12, b=n_graphs, n_max=8, l_max=6, t_max=4)
+    rng = np.random.default_rng(13)
+    n = td[keys.MAP_NODE_MASK].sum(1)
+    path = torch.full((n_graphs, 4), -1)
+    tokens = torch.zeros_like(td[keys.INSTR_TOKENS])
+    for i in range(n_graphs):
+        k, clockwise = int(rng.integers(1, 4)), bool(rng.integers(0, 2))
+        s = int(td[PLAN_START][i])
+        path[i, : k + 1] = torch.tensor(
+            [(s + (j if clockwise else -j)) % int(n[i]) for j in range(k + 1)]
+        )
+        tokens[i, :2] = torch.tensor([(1 if clockwise else 10) + k, 20 + s])
+    td[PLAN_TARGET] = path
+    td[keys.INSTR_TOKENS] = tokens
+    td[keys.INSTR_MASK] = tokens > 0
+    return td
+
+
+@pytest.mark.parametrize("variant", CMTP_VARIANTS)
+def test_cmtp_overfits_a_tiny_dataset(variant: str) -> None:
+    """About 30-40 AdamW steps (~2 s) reach 100 % teacher-forced accuracy; 300 are allowed."""
+    td = rule_dataset()
+    model = build_planner(cpu_config(variant=variant), seed=0)
+    opt = torch.optim.AdamW(param_groups(model, 0.01), lr=1e-3)
+    for it in range(300):
+        model.train()
+        loss = model.forward_teacher_forced(td).loss
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if it % 10 == 9:  # judged in eval mode: BatchNorm running statistics, no dropout
+            with torch.no_grad():
+                final = model.eval().forward_teacher_forced(td)
+            if final.accuracy == 1.0:
+                break
+    assert final.accuracy == 1.0, f"teacher-forced accuracy {final.accuracy:.2f} after {it} steps"
+    plan, length = model.plan(PlannerInputs.from_tensordict(td))
+    path = td[PLAN_TARGET]
+    for i, t in enumerate((path >= 0).sum(1).tolist()):
+        assert plan[i, :t].tolist() == path[i, :t].tolist()
+        assert length[i] == (21 if variant == "cmtp_ns" else t)
+
+
+def test_paper_preset_runs_on_a_tiny_graph() -> None:
+    cfg = PlannerConfig.preset("paper", vocab_size=100, node_feat_dim=F_DIM, max_instr_len=16)
+    model = build_planner(cfg).eval()
+    n_params = sum(p.numel() for p in model.parameters())
+    assert 150e6 < n_params < 400e6, n_params
+    td = random_batch(14, b=2, n_max=5, l_max=6, t_max=3)
+    with torch.no_grad():
+        out = model.forward_teacher_forced(td)
+    assert out.node_logits.shape[-1] == 5 and torch.isfinite(out.loss)

@@ -1,0 +1,6 @@
+"""TorchRL environments over the simulator: navigation, plan following, full VLN."""
+
+from topovln.envs.factory import EnvPoolConfig, make_batched_env
+from topovln.envs.nav import NavEnv, NavEnvConfig
+
+__all__ = ["EnvPoolConfig", "NavEnv", "NavEnvConfig", "make_batched_env"]

@@ -1,0 +1,1 @@
+"""Torch modules (planner, controller) that policies wrap as TensorDictModules."""

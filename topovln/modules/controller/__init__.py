@@ -1,0 +1,29 @@
+"""The paper's hierarchical controller: C_high (encoder + heads), the stubbornness bias, C_low."""
+
+from topovln.modules.controller.bias import StubbornnessBias
+from topovln.modules.controller.config import PRESETS, ControllerConfig
+from topovln.modules.controller.encoder import PanoramaEncoder, panorama_input
+from topovln.modules.controller.heads import HighLevelController
+from topovln.modules.controller.loss import ControllerLoss, rotate_panoramas, rotate_sample
+from topovln.modules.controller.low_level import (
+    LOW_LEVEL_CONTROLLERS,
+    FacingController,
+    LowLevelController,
+    build_low_level,
+)
+
+__all__ = [
+    "LOW_LEVEL_CONTROLLERS",
+    "PRESETS",
+    "ControllerConfig",
+    "ControllerLoss",
+    "FacingController",
+    "HighLevelController",
+    "LowLevelController",
+    "PanoramaEncoder",
+    "StubbornnessBias",
+    "build_low_level",
+    "panorama_input",
+    "rotate_panoramas",
+    "rotate_sample",
+]

@@ -1,0 +1,119 @@
+"""GNN baseline: classify the goal node, then plan the shortest path to it.
+
+The instruction goes through the language encoder, is mean-pooled over its valid tokens and
+projected to the GNN's global feature; a learned embedding added to the start node's projected
+feature marks the start. Plans are fewest-hop paths over the directed edges, restricted to goals
+reachable from the start, and cut to max_steps + 1 nodes like every planner's plan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import networkx as nx
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+
+from topovln.modules.planner.batch import PlannerInputs, target_path
+from topovln.modules.planner.config import PlannerConfig
+from topovln.modules.planner.gnn import GNN
+from topovln.modules.planner.loss import goal_loss
+from topovln.modules.planner.transformer import LanguageEncoder
+
+
+@dataclass
+class GoalOutput:
+    """Goal classification of a batch with ground-truth paths."""
+
+    loss: torch.Tensor  # scalar
+    accuracy: torch.Tensor  # scalar: share of samples whose top node is the path's last node
+    goal_logits: torch.Tensor  # float [B, N], -inf at padded nodes
+    target: torch.Tensor  # int64 [B]: the path's last node
+
+
+class GNNPlanner(nn.Module):
+    """GNN goal classifier with an instruction-conditioned global feature.
+
+    Example:
+        >>> model = GNNPlanner(PlannerConfig.preset("cpu", variant="gnn")).eval()
+        >>> # logits = model(inputs); nodes, length = model.plan(inputs)
+    """
+
+    def __init__(self, config: PlannerConfig) -> None:
+        super().__init__()
+        if config.variant != "gnn":
+            raise ValueError(f"GNNPlanner: config.variant={config.variant!r}, expected 'gnn'")
+        c = self.config = config
+        self.language = LanguageEncoder(c)
+        self.to_global = nn.Linear(c.d_model, c.gnn_global_dim)
+        self.start_embed = nn.Parameter(torch.randn(c.gnn_node_dim))
+        self.gnn = GNN(c, learned_global=False)
+        self.head = nn.Linear(c.gnn_out_dim, 1)
+
+    def forward(self, inputs: PlannerInputs) -> torch.Tensor:
+        """Goal logits [B, N], -inf at padded nodes."""
+        lang = self.language(inputs.tokens, inputs.token_mask)
+        weight = inputs.token_mask.float()[..., None]
+        pooled = (lang * weight).sum(1) / weight.sum(1)
+        b, n = inputs.node_mask.shape
+        is_start = torch.arange(n, device=inputs.start.device)[None] == inputs.start[:, None]
+        nodes = self.gnn(
+            inputs.node_feat,
+            inputs.node_mask,
+            inputs.edge_index,
+            inputs.edge_cat,
+            inputs.edge_mask,
+            global_feat=self.to_global(pooled),
+            node_offset=is_start[..., None] * self.start_embed,
+        )
+        return self.head(nodes).squeeze(-1).masked_fill(~inputs.node_mask, -torch.inf)
+
+    def forward_teacher_forced(self, batch: TensorDictBase) -> GoalOutput:
+        """Goal loss against the last node of the ground-truth path ("expert", "plan")."""
+        inputs = PlannerInputs.from_tensordict(batch)
+        path = target_path(batch, inputs.node_mask)
+        goal = path.gather(1, ((path >= 0).sum(1, keepdim=True) - 1)).squeeze(1)
+        logits = self(inputs)
+        return GoalOutput(
+            loss=goal_loss(logits, goal),
+            accuracy=(logits.argmax(1) == goal).float().mean(),
+            goal_logits=logits,
+            target=goal,
+        )
+
+    @torch.no_grad()
+    def plan(
+        self, inputs: PlannerInputs, max_steps: int | None = None, beam_width: int | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Shortest-path plans [B, max_steps + 1] (-1 padded) to the best reachable goal; lengths.
+
+        `beam_width` is accepted for a common planner interface and must be None or 1.
+        """
+        if beam_width not in (None, 1):
+            raise ValueError(
+                f"GNNPlanner.plan: beam_width={beam_width!r}; the baseline has no beam"
+            )
+        max_steps = self.config.max_steps if max_steps is None else max_steps
+        logits = self(inputs).cpu()
+        b = logits.shape[0]
+        plan = torch.full((b, max_steps + 1), -1, dtype=torch.long)
+        length = torch.zeros(b, dtype=torch.long)
+        edges = inputs.edge_index.cpu()
+        edge_mask = inputs.edge_mask.cpu()
+        for i in range(b):
+            nodes = shortest_plan(edges[i][edge_mask[i]], int(inputs.start[i]), logits[i])
+            nodes = nodes[: max_steps + 1]
+            plan[i, : len(nodes)] = torch.tensor(nodes)
+            length[i] = len(nodes)
+        return plan.to(inputs.start.device), length.to(inputs.start.device)
+
+
+def shortest_plan(edges: torch.Tensor, start: int, goal_logits: torch.Tensor) -> list[int]:
+    """Fewest-hop path from `start` to the highest-scoring node reachable over directed `edges`."""
+    graph = nx.DiGraph()
+    graph.add_node(start)
+    graph.add_edges_from(edges.tolist())
+    reachable = torch.tensor(sorted(nx.descendants(graph, start) | {start}))
+    goal = int(reachable[goal_logits[reachable].argmax()])
+    return nx.shortest_path(graph, start, goal)

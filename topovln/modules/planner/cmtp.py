@@ -1,0 +1,225 @@
+"""Cross-modal transformer planner (CMTP) and its stop variants: one forward = one plan step.
+
+The GNN and the language encoder do not depend on the plan so far; `encode` runs them once and
+`step` runs the map encoder, cross-modal layers and head for any number of plan prefixes.
+
+Design choices the paper leaves open:
+- The map input is LayerNorm(GNN node feature + trajectory position embedding); a node visited
+  more than once carries the position of its latest visit. Row 0 of the table is E_NT.
+- The [STOP] token (cmtp, cmtp_bce) is a learned vector appended to the map sequence before the
+  map encoder, so it attends to the map there and to the instruction in the cross-modal layers.
+- With neighbours_only, cmtp_r may also repeat its last node (its stop action) and cmtp_ns
+  may repeat it only where it has no out-edge, so every step has an allowed action.
+- cmtp scores [STOP] with the node head (softmax over N + 1 tokens); cmtp_bce reads a separate
+  sigmoid logit from the [STOP] token through its own linear head.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+
+from topovln.modules.planner import decoding
+from topovln.modules.planner.actions import action_log_probs, choose_actions
+from topovln.modules.planner.batch import PlannerInputs, target_path
+from topovln.modules.planner.config import PlannerConfig
+from topovln.modules.planner.gnn import GNN
+from topovln.modules.planner.loss import step_loss
+from topovln.modules.planner.transformer import CrossModalEncoder, Encoder, LanguageEncoder
+
+
+@dataclass
+class Context:
+    """What `step` needs from one encoding, one row per plan prefix."""
+
+    nodes: torch.Tensor  # float [K, N, d]: GNN node features
+    node_mask: torch.Tensor  # bool [K, N]
+    lang: torch.Tensor  # float [K, L, d]: encoded instruction
+    lang_mask: torch.Tensor  # bool [K, L]
+    adjacency: torch.Tensor | None  # bool [K, N, N]: adjacency[k, i, j] = edge i -> j
+
+    def select(self, rows: torch.Tensor) -> Context:
+        """The context of batch rows `rows` (int64 [K'], repeats allowed)."""
+        return Context(
+            **{
+                f.name: None if (v := getattr(self, f.name)) is None else v[rows]
+                for f in fields(self)
+            }
+        )
+
+
+@dataclass
+class StepOutput:
+    """Scores of the next plan step for K prefixes."""
+
+    node_logits: torch.Tensor  # float [K, N]: -inf at padded nodes (and non-neighbours)
+    stop_logit: torch.Tensor | None  # float [K]; None for cmtp_r, cmtp_ns
+    attention: torch.Tensor | None  # float [K, H, S, L]: layer-1 map -> language (S = N [+1 STOP])
+
+
+@dataclass
+class TeacherForcedOutput:
+    """All steps of the ground-truth paths, padded to [B, T] (T = longest path)."""
+
+    loss: torch.Tensor  # scalar
+    accuracy: torch.Tensor  # scalar: share of steps whose greedy action is the target
+    node_logits: torch.Tensor  # float [B, T, N]; step s predicts what follows path[:, :s + 1]
+    stop_logit: torch.Tensor | None  # float [B, T]
+    target: torch.Tensor  # int64 [B, T]: target action (N = stop), -1 at padded steps
+    step_mask: torch.Tensor  # bool [B, T]
+
+
+class CMTP(nn.Module):
+    """The cross-modal transformer planner for variants cmtp, cmtp_bce, cmtp_r and cmtp_ns.
+
+    Example:
+        >>> model = CMTP(PlannerConfig.preset("cpu")).eval()
+        >>> # out = model.forward_teacher_forced(batch); nodes, length = model.plan(inputs)
+    """
+
+    def __init__(self, config: PlannerConfig) -> None:
+        super().__init__()
+        if config.variant == "gnn":
+            raise ValueError("CMTP: config.variant='gnn' is the GNN baseline (GNNPlanner)")
+        c = self.config = config
+        self.gnn = GNN(c)
+        self.language = LanguageEncoder(c)
+        self.traj_pos = nn.Embedding(c.n_traj_positions + 1, c.d_model)
+        self.map_norm = nn.LayerNorm(c.d_model)
+        self.map_drop = nn.Dropout(c.dropout)
+        self.stop_token = nn.Parameter(torch.randn(c.d_model)) if c.has_stop_token else None
+        self.map_encoder = Encoder(c.map_layers, c.d_model, c.n_heads, c.d_ff, c.dropout)
+        self.cross = CrossModalEncoder(c.cross_layers, c.d_model, c.n_heads, c.d_ff, c.dropout)
+        self.head = nn.Linear(c.d_model, 1)
+        self.stop_head = nn.Linear(c.d_model, 1) if c.variant == "cmtp_bce" else None
+
+    def encode(self, inputs: PlannerInputs) -> Context:
+        """Run the GNN and the language encoder once per batch."""
+        nodes = self.gnn(
+            inputs.node_feat, inputs.node_mask, inputs.edge_index, inputs.edge_cat, inputs.edge_mask
+        )
+        adjacency = None
+        if self.config.neighbours_only:
+            b, n = inputs.node_mask.shape
+            adjacency = inputs.node_mask.new_zeros(b, n, n)
+            rows = inputs.edge_mask.nonzero()[:, 0]
+            ends = inputs.edge_index[inputs.edge_mask]
+            adjacency[rows, ends[:, 0], ends[:, 1]] = True
+        lang = self.language(inputs.tokens, inputs.token_mask)
+        return Context(nodes, inputs.node_mask, lang, inputs.token_mask, adjacency)
+
+    def step(
+        self, context: Context, prefix: torch.Tensor, return_attention: bool = False
+    ) -> StepOutput:
+        """Scores of the node after each plan prefix (int64 [K, T], start first, -1 padded)."""
+        k, n = context.node_mask.shape
+        if prefix.shape[1] > self.config.n_traj_positions:
+            raise ValueError(
+                f"CMTP.step: plan prefix of {prefix.shape[1]} nodes exceeds "
+                f"n_traj_positions={self.config.n_traj_positions}"
+            )
+        on_path = prefix >= 0
+        position = torch.arange(1, prefix.shape[1] + 1, device=prefix.device).expand_as(prefix)
+        pos_ids = prefix.new_zeros(k, n).scatter_reduce(
+            1, prefix.clamp(min=0), position * on_path, reduce="amax"
+        )
+        x = self.map_drop(self.map_norm(context.nodes + self.traj_pos(pos_ids)))
+        mask = context.node_mask
+        if self.stop_token is not None:
+            x = torch.cat([x, self.stop_token.expand(k, 1, -1)], 1)
+            mask = torch.cat([mask, mask.new_ones(k, 1)], 1)
+        x = self.map_encoder(x, mask)
+        x, attention = self.cross(context.lang, context.lang_mask, x, mask, return_attention)
+        logits = self.head(x).squeeze(-1)
+        last = prefix.gather(1, (on_path.sum(1, keepdim=True) - 1).clamp(min=0)).squeeze(1)
+        allowed = context.node_mask
+        if context.adjacency is not None:
+            rows = torch.arange(k, device=prefix.device)
+            neighbours = context.adjacency[rows, last]
+            # cmtp_r stops by repeating its last node; cmtp_ns may only wait at a dead end.
+            if self.config.variant == "cmtp_r":
+                neighbours[rows, last] = True
+            elif self.config.variant == "cmtp_ns":
+                neighbours[rows, last] |= ~neighbours.any(1)
+            allowed = allowed & neighbours
+        node_logits = logits[:, :n].masked_fill(~allowed, -torch.inf)
+        if self.stop_head is not None:
+            stop_logit = self.stop_head(x[:, n]).squeeze(-1)
+        else:
+            stop_logit = logits[:, n] if self.stop_token is not None else None
+        return StepOutput(node_logits, stop_logit, attention)
+
+    def forward(
+        self, inputs: PlannerInputs, prefix: torch.Tensor, return_attention: bool = False
+    ) -> StepOutput:
+        """One plan step for one prefix [B, T] per sample (encode + step)."""
+        return self.step(self.encode(inputs), prefix, return_attention)
+
+    def forward_teacher_forced(self, batch: TensorDictBase) -> TeacherForcedOutput:
+        """Every step of the ground-truth paths (key ("expert", "plan")) in one batched pass.
+
+        Step s of a path of T nodes sees the prefix path[:s + 1] and targets path[s + 1], or the
+        stop action at s = T - 1 (cmtp, cmtp_bce, cmtp_r). cmtp_ns has no stop step: T - 1 steps.
+        """
+        inputs = PlannerInputs.from_tensordict(batch)
+        b, n = inputs.node_mask.shape
+        path = target_path(batch, inputs.node_mask)
+        length = (path >= 0).sum(1)
+        t_max = path.shape[1]
+        n_steps = length - 1 if self.config.variant == "cmtp_ns" else length
+        steps = torch.arange(t_max, device=path.device)
+        step_mask = steps[None] < n_steps[:, None]
+        row, s = step_mask.nonzero().unbind(1)
+        prefix = path[row].masked_fill(steps[None] > s[:, None], -1)
+        out = self.step(self.encode(inputs).select(row), prefix)
+        nxt = path[row, (s + 1).clamp(max=t_max - 1)]
+        target = torch.where(s == length[row] - 1, n, nxt)
+        last = path[row, s]
+        variant = self.config.variant
+        if self.config.neighbours_only:
+            lp = action_log_probs(variant, out.node_logits, out.stop_logit, last)
+            bad = lp.gather(1, target[:, None]).squeeze(1) == -torch.inf
+            if bad.any():
+                raise ValueError(
+                    f"CMTP.forward_teacher_forced: with neighbours_only, the target of (sample, "
+                    f"step) {torch.stack([row, s], 1)[bad].tolist()} is no out-neighbour of its "
+                    "last node"
+                )
+        loss = step_loss(
+            variant, out.node_logits, out.stop_logit, last, target, self.config.stop_bce_weight
+        )
+        hit = choose_actions(variant, out.node_logits, out.stop_logit, last) == target
+        node_logits = out.node_logits.new_full((b, t_max, n), -torch.inf)
+        node_logits[row, s] = out.node_logits
+        stop_logit = None
+        if out.stop_logit is not None:
+            stop_logit = out.stop_logit.new_zeros(b, t_max)
+            stop_logit[row, s] = out.stop_logit
+        padded_target = path.new_full((b, t_max), -1)
+        padded_target[row, s] = target
+        return TeacherForcedOutput(
+            loss=loss,
+            accuracy=hit.float().mean() if hit.numel() else loss.new_zeros(()),
+            node_logits=node_logits,
+            stop_logit=stop_logit,
+            target=padded_target,
+            step_mask=step_mask,
+        )
+
+    @torch.no_grad()
+    def plan(
+        self, inputs: PlannerInputs, max_steps: int | None = None, beam_width: int | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Plans int64 [B, max_steps + 1] (start first, -1 padded) and lengths int64 [B].
+
+        Defaults come from the config; beam_width 1 decodes greedily. Call `.eval()` first.
+        """
+        max_steps = self.config.max_steps if max_steps is None else max_steps
+        beam_width = self.config.beam_width if beam_width is None else beam_width
+        context = self.encode(inputs)
+        if beam_width == 1:
+            return decoding.greedy_decode(self, context, inputs.start, max_steps)
+        return decoding.beam_search(self, context, inputs.start, max_steps, beam_width)

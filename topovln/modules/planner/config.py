@@ -1,0 +1,162 @@
+"""Planner hyper-parameters: one validated dataclass and two named presets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+VARIANTS = ("cmtp", "cmtp_bce", "cmtp_r", "cmtp_ns", "gnn")
+# Variants whose action space has a [STOP] token appended to the map sequence.
+STOP_TOKEN_VARIANTS = ("cmtp", "cmtp_bce")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Everything that shapes a planner; `PlannerConfig.preset("cpu" | "paper", **overrides)`.
+
+    Example:
+        >>> cfg = PlannerConfig.preset("cpu", variant="cmtp_r", vocab_size=500)
+        >>> cfg.d_model
+        128
+    """
+
+    # Which planner: "cmtp" (softmax over nodes + [STOP]), "cmtp_bce" (node softmax plus a
+    # separate sigmoid stop logit), "cmtp_r" (stop = predict the last node again), "cmtp_ns"
+    # (never stops, runs max_steps), "gnn" (baseline: goal classification + shortest path).
+    variant: str = "cmtp"
+    # Width F of ("map", "node_feat"); projected to gnn_node_dim when it differs.
+    node_feat_dim: int = 1024
+    # Size of the tokenizer's vocabulary (token id 0 is padding).
+    vocab_size: int = 30522
+    # Number of learned token index embeddings: the longest instruction the model accepts.
+    max_instr_len: int = 512
+    # Number of edge categories in ("map", "edge_cat") (8 directions x 3 distance bins).
+    n_edge_cat: int = 24
+    # GNN: number of sequential graph-network blocks.
+    gnn_blocks: int = 6
+    # GNN: width of the hidden layers of every update MLP.
+    gnn_hidden: int = 1024
+    # GNN: fully connected layers per update MLP (BatchNorm + ReLU after all but the last).
+    gnn_mlp_layers: int = 4
+    # GNN: node feature width inside the GNN.
+    gnn_node_dim: int = 1024
+    # GNN: width of the learned edge-category embedding fed to the first block.
+    gnn_edge_in_dim: int = 256
+    # GNN: edge feature width produced by every block.
+    gnn_edge_dim: int = 512
+    # GNN: global feature width (learned embedding, or the pooled instruction for "gnn").
+    gnn_global_dim: int = 512
+    # GNN: node feature width of the last block (must equal d_model for the cmtp variants).
+    gnn_out_dim: int = 768
+    # Transformer: token width.
+    d_model: int = 768
+    # Transformer: attention heads (must divide d_model).
+    n_heads: int = 12
+    # Transformer: hidden width of the feed-forward sub-layers.
+    d_ff: int = 3072
+    # Transformer: single-modality language encoder layers (also the "gnn" instruction encoder).
+    lang_layers: int = 9
+    # Transformer: single-modality map encoder layers.
+    map_layers: int = 5
+    # Transformer: cross-modal layers (>= 1: they are where language reaches the map).
+    cross_layers: int = 5
+    # Dropout probability in embeddings, attention outputs and feed-forward sub-layers.
+    dropout: float = 0.1
+    # Learned trajectory position embeddings (the longest plan prefix the model accepts).
+    n_traj_positions: int = 32
+    # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
+    max_steps: int = 20
+    # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
+    neighbours_only: bool = False
+    # Beam width for decoding; 1 = greedy (cmtp variants only).
+    beam_width: int = 1
+    # cmtp_bce: loss = (1 - w) * CE(nodes) + w * BCE(stop); the paper uses w = 0.5.
+    stop_bce_weight: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"PlannerConfig.variant={self.variant!r}: expected one of {VARIANTS}")
+        positive = (
+            "node_feat_dim vocab_size max_instr_len n_edge_cat gnn_blocks gnn_hidden "
+            "gnn_mlp_layers gnn_node_dim gnn_edge_in_dim gnn_edge_dim gnn_global_dim gnn_out_dim "
+            "d_model n_heads d_ff lang_layers cross_layers n_traj_positions max_steps beam_width"
+        ).split()
+        for name in positive:
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"PlannerConfig.{name}={value!r}: must be an integer >= 1")
+        m = self.map_layers
+        if not isinstance(m, int) or isinstance(m, bool) or m < 0:
+            raise ValueError(f"PlannerConfig.map_layers={m!r}: must be an integer >= 0")
+        if self.d_model % self.n_heads:
+            raise ValueError(
+                f"PlannerConfig.n_heads={self.n_heads!r}: must divide d_model={self.d_model!r}"
+            )
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"PlannerConfig.dropout={self.dropout!r}: must be in [0, 1)")
+        if not 0.0 < self.stop_bce_weight < 1.0:
+            raise ValueError(
+                f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
+            )
+        if not isinstance(self.neighbours_only, bool):
+            raise ValueError(
+                f"PlannerConfig.neighbours_only={self.neighbours_only!r}: must be True or False"
+            )
+        if self.variant != "gnn":
+            if self.gnn_out_dim != self.d_model:
+                raise ValueError(
+                    f"PlannerConfig.gnn_out_dim={self.gnn_out_dim!r}: must equal "
+                    f"d_model={self.d_model!r} for variant {self.variant!r} (GNN nodes are tokens)"
+                )
+            if self.n_traj_positions < self.max_steps:
+                raise ValueError(
+                    f"PlannerConfig.n_traj_positions={self.n_traj_positions!r}: must be >= "
+                    f"max_steps={self.max_steps!r} (decoding prefixes reach max_steps nodes)"
+                )
+        elif self.beam_width != 1:
+            raise ValueError(
+                f"PlannerConfig.beam_width={self.beam_width!r}: variant 'gnn' plans by shortest "
+                "path; beam search applies to the cmtp variants only"
+            )
+
+    @property
+    def has_stop_token(self) -> bool:
+        """Whether a learned [STOP] token is appended to the map sequence."""
+        return self.variant in STOP_TOKEN_VARIANTS
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> PlannerConfig:
+        """The named preset ("cpu": small and fast; "paper": appendix B.1) with overrides."""
+        if name not in PRESETS:
+            raise ValueError(
+                f"PlannerConfig.preset: unknown name {name!r}; expected {list(PRESETS)}"
+            )
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ValueError(f"PlannerConfig.preset({name!r}): unknown fields {unknown}")
+        return replace(PRESETS[name], **overrides)
+
+
+PRESETS: dict[str, PlannerConfig] = {
+    "paper": PlannerConfig(),
+    "cpu": PlannerConfig(
+        node_feat_dim=128,
+        vocab_size=1000,
+        max_instr_len=128,
+        gnn_blocks=2,
+        gnn_hidden=128,
+        gnn_mlp_layers=3,
+        gnn_node_dim=128,
+        gnn_edge_in_dim=32,
+        gnn_edge_dim=64,
+        gnn_global_dim=64,
+        gnn_out_dim=128,
+        d_model=128,
+        n_heads=4,
+        d_ff=256,
+        lang_layers=2,
+        map_layers=1,
+        cross_layers=2,
+    ),
+}

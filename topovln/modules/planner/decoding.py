@@ -1,0 +1,87 @@
+"""Autoregressive plan decoding for the cmtp variants: greedy (batched) and beam search.
+
+A plan is int64 [B, max_steps + 1]: the start node, then one node per step, -1 after the end.
+The stop action ends a plan without adding a node; cmtp_ns never stops and runs max_steps.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import torch
+
+from topovln.modules.planner.actions import action_log_probs, choose_actions
+
+if TYPE_CHECKING:
+    from topovln.modules.planner.cmtp import CMTP, Context
+
+
+def greedy_decode(
+    model: CMTP, context: Context, start: torch.Tensor, max_steps: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Greedy plans and lengths; one forward per step over the samples not yet stopped."""
+    b = start.shape[0]
+    plan = start.new_full((b, max_steps + 1), -1)
+    plan[:, 0] = start
+    length = start.new_ones(b)
+    active = torch.arange(b, device=start.device)
+    for step in range(max_steps):
+        prefix = plan[active, : step + 1]
+        out = model.step(context.select(active), prefix)
+        action = choose_actions(
+            model.config.variant, out.node_logits, out.stop_logit, prefix[:, -1]
+        )
+        go = action < out.node_logits.shape[1]
+        plan[active[go], step + 1] = action[go]
+        length[active[go]] += 1
+        active = active[go]
+        if active.numel() == 0:
+            break
+    return plan, length
+
+
+def beam_search(
+    model: CMTP, context: Context, start: torch.Tensor, max_steps: int, beam_width: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The most probable plan per sample among `beam_width` hypotheses (sum of log-probs).
+
+    Samples are searched one at a time; a hypothesis ends on the stop action or after max_steps
+    nodes. The search ends early once a finished plan scores at least the best live one (scores
+    only fall). There is no length normalisation.
+    """
+    b = start.shape[0]
+    plan = start.new_full((b, max_steps + 1), -1)
+    length = start.new_zeros(b)
+    for i in range(b):
+        nodes = _beam_one(
+            model, context.select(start.new_tensor([i])), start[i], max_steps, beam_width
+        )
+        plan[i, : len(nodes)] = nodes
+        length[i] = len(nodes)
+    return plan, length
+
+
+def _beam_one(
+    model: CMTP, context: Context, start: torch.Tensor, max_steps: int, beam_width: int
+) -> torch.Tensor:
+    live = start.reshape(1, 1)  # [k, t]: live hypotheses
+    scores = torch.zeros(1, device=start.device)
+    finished: list[tuple[float, torch.Tensor]] = []
+    for _ in range(max_steps):
+        rows = torch.zeros(live.shape[0], dtype=torch.long, device=start.device)
+        out = model.step(context.select(rows), live)
+        lp = action_log_probs(model.config.variant, out.node_logits, out.stop_logit, live[:, -1])
+        total = (scores[:, None] + lp).flatten()
+        top, idx = total.topk(min(beam_width, total.numel()))
+        n_actions = lp.shape[1]
+        keep = top > -torch.inf
+        top, idx = top[keep], idx[keep]
+        hyp, action = idx // n_actions, idx % n_actions
+        stop = action == n_actions - 1
+        finished += [(float(sc), live[h]) for sc, h in zip(top[stop], hyp[stop], strict=True)]
+        live = torch.cat([live[hyp[~stop]], action[~stop, None]], 1)
+        scores = top[~stop]
+        if live.shape[0] == 0 or (finished and max(f[0] for f in finished) >= scores.max()):
+            break
+    finished += [(float(sc), h) for sc, h in zip(scores, live, strict=True)]
+    return max(finished, key=lambda f: f[0])[1]

@@ -1,0 +1,177 @@
+"""LXMERT-style transformer parts: post-LN sub-layers, single-modality and cross-modal encoders.
+
+Masks follow the planner's convention, True = valid token; nn.MultiheadAttention's
+key_padding_mask wants the opposite, so the layers pass `~mask`.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from topovln.modules.planner.config import PlannerConfig
+
+
+class AttentionSublayer(nn.Module):
+    """LayerNorm(x + Dropout(Attn(x, context, context)))."""
+
+    def __init__(self, d_model: int, n_heads: int, dropout: float) -> None:
+        super().__init__()
+        self.attn = nn.MultiheadAttention(d_model, n_heads, dropout=dropout, batch_first=True)
+        self.drop = nn.Dropout(dropout)
+        self.norm = nn.LayerNorm(d_model)
+
+    def forward(
+        self,
+        x: torch.Tensor,
+        context: torch.Tensor,
+        context_mask: torch.Tensor,
+        need_weights: bool = False,
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """`need_weights` also returns per-head weights [B, H, len(x), len(context)]."""
+        out, weights = self.attn(
+            x,
+            context,
+            context,
+            key_padding_mask=~context_mask,
+            need_weights=need_weights,
+            average_attn_weights=False,
+        )
+        return self.norm(x + self.drop(out)), weights
+
+
+class FeedForwardSublayer(nn.Module):
+    """LayerNorm(x + Dropout(W2 GELU(W1 x)))."""
+
+    def __init__(self, d_model: int, d_ff: int, dropout: float) -> None:
+        super().__init__()
+        self.ff = nn.Sequential(nn.Linear(d_model, d_ff), nn.GELU(), nn.Linear(d_ff, d_model))
+        self.drop = nn.Dropout(dropout)
+        self.norm = nn.LayerNorm(d_model)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.norm(x + self.drop(self.ff(x)))
+
+
+class EncoderLayer(nn.Module):
+    """Single-modality layer: self-attention, then feed-forward."""
+
+    def __init__(self, d_model: int, n_heads: int, d_ff: int, dropout: float) -> None:
+        super().__init__()
+        self.self_attn = AttentionSublayer(d_model, n_heads, dropout)
+        self.ff = FeedForwardSublayer(d_model, d_ff, dropout)
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        return self.ff(self.self_attn(x, x, mask)[0])
+
+
+class Encoder(nn.Module):
+    """A stack of single-modality layers."""
+
+    def __init__(self, n_layers: int, d_model: int, n_heads: int, d_ff: int, dropout: float):
+        super().__init__()
+        self.layers = nn.ModuleList(
+            EncoderLayer(d_model, n_heads, d_ff, dropout) for _ in range(n_layers)
+        )
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        for layer in self.layers:
+            x = layer(x, mask)
+        return x
+
+
+class LanguageEncoder(nn.Module):
+    """LayerNorm(WordEmbed(w_i) + IdxEmbed(i)), then self-attention layers: [B, L, d_model]."""
+
+    def __init__(self, config: PlannerConfig) -> None:
+        super().__init__()
+        c = config
+        self.max_len = c.max_instr_len
+        self.word = nn.Embedding(c.vocab_size, c.d_model, padding_idx=0)
+        self.index = nn.Embedding(c.max_instr_len, c.d_model)
+        self.norm = nn.LayerNorm(c.d_model)
+        self.drop = nn.Dropout(c.dropout)
+        self.encoder = Encoder(c.lang_layers, c.d_model, c.n_heads, c.d_ff, c.dropout)
+
+    def forward(self, tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        length = tokens.shape[1]
+        if length > self.max_len:
+            raise ValueError(
+                f"LanguageEncoder: instructions of {length} tokens exceed "
+                f"max_instr_len={self.max_len}"
+            )
+        if tokens.numel() and (tokens.min() < 0 or tokens.max() >= self.word.num_embeddings):
+            raise ValueError(
+                f"LanguageEncoder: token ids span {tokens.min().item()}..{tokens.max().item()}, "
+                f"expected 0..{self.word.num_embeddings - 1} (vocab_size)"
+            )
+        idx = torch.arange(length, device=tokens.device)
+        h = self.drop(self.norm(self.word(tokens) + self.index(idx)))
+        return self.encoder(h, mask)
+
+
+class CrossModalLayer(nn.Module):
+    """LXMERT cross-modal layer: cross-attention both ways, self-attention, feed-forward.
+
+    As in LXMERT's code, one cross-attention sub-layer (shared weights) serves both directions,
+    and both directions read the layer's inputs. With `update_lang=False` (the last layer, whose
+    language output would feed nothing) only the map stream is computed.
+    """
+
+    def __init__(
+        self, d_model: int, n_heads: int, d_ff: int, dropout: float, update_lang: bool = True
+    ) -> None:
+        super().__init__()
+        self.cross = AttentionSublayer(d_model, n_heads, dropout)
+        self.map_self = AttentionSublayer(d_model, n_heads, dropout)
+        self.map_ff = FeedForwardSublayer(d_model, d_ff, dropout)
+        self.lang_self = AttentionSublayer(d_model, n_heads, dropout) if update_lang else None
+        self.lang_ff = FeedForwardSublayer(d_model, d_ff, dropout) if update_lang else None
+
+    def forward(
+        self,
+        lang: torch.Tensor,
+        lang_mask: torch.Tensor,
+        nodes: torch.Tensor,
+        node_mask: torch.Tensor,
+        need_weights: bool = False,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """Updated (lang, nodes) and, with `need_weights`, map -> language weights [B, H, S, L].
+
+        Without a language stream the returned language tokens are the input ones.
+        """
+        nodes_x, weights = self.cross(nodes, lang, lang_mask, need_weights=need_weights)
+        nodes_x = self.map_ff(self.map_self(nodes_x, nodes_x, node_mask)[0])
+        if self.lang_self is None or self.lang_ff is None:
+            return lang, nodes_x, weights
+        lang_x, _ = self.cross(lang, nodes, node_mask)
+        lang_x = self.lang_ff(self.lang_self(lang_x, lang_x, lang_mask)[0])
+        return lang_x, nodes_x, weights
+
+
+class CrossModalEncoder(nn.Module):
+    """A stack of cross-modal layers; keeps the first layer's map -> language attention."""
+
+    def __init__(self, n_layers: int, d_model: int, n_heads: int, d_ff: int, dropout: float):
+        super().__init__()
+        self.layers = nn.ModuleList(
+            CrossModalLayer(d_model, n_heads, d_ff, dropout, update_lang=i < n_layers - 1)
+            for i in range(n_layers)
+        )
+
+    def forward(
+        self,
+        lang: torch.Tensor,
+        lang_mask: torch.Tensor,
+        nodes: torch.Tensor,
+        node_mask: torch.Tensor,
+        return_attention: bool = False,
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Map tokens [B, S, d] and, with `return_attention`, layer-1 weights [B, H, S, L]."""
+        attention = None
+        for i, layer in enumerate(self.layers):
+            lang, nodes, weights = layer(
+                lang, lang_mask, nodes, node_mask, need_weights=return_attention and i == 0
+            )
+            attention = weights if i == 0 else attention
+        return nodes, attention
