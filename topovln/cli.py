@@ -31,6 +31,9 @@ from topovln.errors import TopovlnError
 COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("topovln.cli:add_run", "run a recipe: topovln run RECIPE [key=value ...]"),
     "recipes": ("topovln.cli:add_recipes", "list the recipes in recipes/ with their jobs"),
+    "bench": ("topovln.bench.cli:add", "benchmarks printing JSON: topovln bench env|maps|..."),
+    "render": ("topovln.commands.render:add", "house plan and RGB-D panoramas as PNG files"),
+    "maps": ("topovln.commands.maps:add", "topological maps of a house: build | stats | show"),
 }
 
 RECIPES_DIR = Path("recipes")

@@ -65,7 +65,10 @@ C = TypeVar("C")
 Preset = Literal["cpu", "paper"]
 
 # Job name -> module whose import registers that job with @register_job. Add one line per job.
-JOB_MODULES: dict[str, str] = {}
+JOB_MODULES: dict[str, str] = {
+    "quickstart": "topovln.jobs.quickstart",
+    "maps": "topovln.jobs.maps",
+}
 
 _REGISTRY: dict[str, Job] = {}
 

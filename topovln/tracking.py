@@ -71,9 +71,12 @@ class Run:
     Create with `Run.create(...)` (or `Run.from_recipe(recipe)`); `dir` is the run directory.
     """
 
-    def __init__(self, dir: Path, loggers: Mapping[str, Any]) -> None:
+    def __init__(self, dir: Path, loggers: Mapping[str, Any], prefix: str = "",
+                 owns_loggers: bool = True) -> None:
         self.dir = dir
+        self.prefix = prefix  # metric and media names of a stage start with it
         self._loggers = dict(loggers)  # backend name -> TorchRL Logger
+        self._owns_loggers = owns_loggers
         self._summary: dict[str, Any] = {}
 
     @classmethod
@@ -107,9 +110,16 @@ class Run:
         atomic_write_text(run.dir / "recipe.yaml", dump_recipe(recipe))
         return run
 
+    def stage(self, name: str) -> Run:
+        """A view of this run for one stage of a pipeline: files go to `<dir>/<name>/`, metric
+        names get the prefix `<name>/`, the loggers are shared (closing the view keeps them)."""
+        path = self.dir / name
+        path.mkdir(parents=True, exist_ok=True)
+        return Run(path, self._loggers, f"{self.prefix}{name}/", owns_loggers=False)
+
     def log_scalars(self, values: Mapping[str, Any], step: int) -> None:
         """Log scalar metrics (numbers, numpy or 0-d torch values) at `step`."""
-        metrics = {k: float(v) for k, v in values.items()}
+        metrics = {f"{self.prefix}{k}": float(v) for k, v in values.items()}
         for logger in self._loggers.values():
             logger.log_metrics(metrics, step=step)
 
@@ -152,12 +162,15 @@ class Run:
         text = json.dumps(self._summary, indent=2, sort_keys=True)
         atomic_write_text(self.dir / "summary.json", text + "\n")
         if "wandb" in self._loggers:
-            self._loggers["wandb"].experiment.summary.update(self._summary)
+            self._loggers["wandb"].experiment.summary.update(
+                {f"{self.prefix}{k}": v for k, v in self._summary.items()}
+            )
 
     def close(self) -> None:
-        """Flush and close every logger (wandb finishes its run)."""
-        for logger in self._loggers.values():
-            logger.close()
+        """Flush and close every logger (wandb finishes its run); a stage view closes nothing."""
+        if self._owns_loggers:
+            for logger in self._loggers.values():
+                logger.close()
         self._loggers = {}
 
     def __enter__(self) -> Run:
@@ -172,7 +185,7 @@ class Run:
             import wandb
 
             media = getattr(wandb, kind)(str(path))
-            self._loggers["wandb"].log_metrics({name: media}, step=step)
+            self._loggers["wandb"].log_metrics({f"{self.prefix}{name}": media}, step=step)
 
 
 def run_recipe(recipe: Recipe[Any]) -> tuple[Path, dict[str, Any]]:

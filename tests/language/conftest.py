@@ -1,4 +1,5 @@
-"""A small hand-built house and door-to-door paths through it, independent of the world generator.
+"""A small hand-built house, door-to-door paths through it (independent of the world generator),
+and helpers that build and edit instructions by hand (as fixtures: the tests import nothing).
 
 Layout (metres): a hallway along y in [3, 5]; below it bedroom 0 and the kitchen, above it bedroom
 3 and the living room. Two bedrooms, so room references need disambiguation.
@@ -15,10 +16,16 @@ Layout (metres): a hallway along y in [3, 5]; below it bedroom 0 and the kitchen
 
 from __future__ import annotations
 
+from dataclasses import replace
+from types import SimpleNamespace
+
 import networkx as nx
 import numpy as np
 import pytest
 
+from topovln.language.claims import Claim, Instruction
+from topovln.language.lexicon import find_mentions
+from topovln.language.polyline import arc_lengths, nearest_vertex, point_at
 from topovln.world.house import Door, Furniture, House, Material, Room
 
 
@@ -74,7 +81,7 @@ def door_path(house: House, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         g.add_edge(*d.rooms, door=d)
     rooms = nx.shortest_path(g, ra, rb)
     pts = [np.asarray(a, dtype=float)]
-    for r0, r1 in zip(rooms[:-1], rooms[1:]):
+    for r0, r1 in zip(rooms[:-1], rooms[1:], strict=False):
         d = g.edges[r0, r1]["door"]
         c0 = np.array(house.room(r0).center)
         normal = np.array([0.0, 1.0]) if d.axis == "x" else np.array([1.0, 0.0])
@@ -91,7 +98,10 @@ def free_point(house: House, rng: np.random.Generator, room_id: int) -> np.ndarr
     while True:
         p = rng.uniform([r.x0 + 0.5, r.y0 + 0.5], [r.x1 - 0.5, r.y1 - 0.5])
         fp = [f.footprint for f in house.furniture]
-        if all(not (x0 - 0.35 <= p[0] <= x1 + 0.35 and y0 - 0.35 <= p[1] <= y1 + 0.35) for x0, y0, x1, y1 in fp):
+        if all(
+            not (x0 - 0.35 <= p[0] <= x1 + 0.35 and y0 - 0.35 <= p[1] <= y1 + 0.35)
+            for x0, y0, x1, y1 in fp
+        ):
             return p
 
 
@@ -101,10 +111,102 @@ def hand_paths(house: House, n: int, seed: int) -> list[np.ndarray]:
     out = []
     while len(out) < n:
         ra, rb = rng.choice(len(house.rooms), size=2, replace=False)
-        out.append(door_path(house, free_point(house, rng, int(ra)), free_point(house, rng, int(rb))))
+        out.append(
+            door_path(house, free_point(house, rng, int(ra)), free_point(house, rng, int(rb)))
+        )
+    return out
+
+
+def arc_of(path: np.ndarray, xy: tuple[float, float]) -> float:
+    """Arc length of the path point nearest to ``xy`` (sampled every centimetre)."""
+    cum = arc_lengths(path)
+    ss = np.arange(0.0, cum[-1], 0.01)
+    pts = point_at(path, cum, ss)
+    return float(ss[np.argmin(np.linalg.norm(pts - np.asarray(xy), axis=1))])
+
+
+def build(text: str, path: np.ndarray, items: list[tuple], start_heading=None) -> Instruction:
+    """An instruction whose claims are ``(phrase, kind, s, fields)`` items, phrases found in
+    ``text`` in order."""
+    cum, claims, cursor = arc_lengths(path), [], 0
+    for phrase, kind, s, fields in items:
+        a = text.index(phrase, cursor)
+        cursor = a + len(phrase)
+        xy = point_at(path, cum, s)
+        claims.append(
+            Claim(
+                kind=kind,
+                span=(a, cursor),
+                s=s,
+                xy=(float(xy[0]), float(xy[1])),
+                vertex=nearest_vertex(path, xy),
+                **{"word": kind, **fields},
+            )
+        )
+    return Instruction(text, tuple(claims), "detailed", start_heading)
+
+
+def reword(ins: Instruction, old: str, new: str, start: int = 0) -> Instruction:
+    """``ins`` with the first ``old`` at or after ``start`` replaced by ``new``, spans kept on
+    their words."""
+    i = ins.text.index(old, start)
+    end, d = i + len(old), len(new) - len(old)
+    claims = []
+    for c in ins.claims:
+        a, b = c.span
+        if a >= end:
+            a, b = a + d, b + d
+        elif b >= end:
+            b += d
+        claims.append(replace(c, span=(a, b)))
+    return replace(ins, text=ins.text[:i] + new + ins.text[end:], claims=tuple(claims))
+
+
+ROOM_CLAIMS = ("exit", "enter", "traverse", "stop")
+
+
+def mutants(house: House, ins: Instruction) -> list[tuple[str, Instruction]]:
+    """Deliberately false versions of ``ins``: each turn or side word flipped, each distance
+    changed by 3 m, and the last room named swapped for a room of another type."""
+    text, out = ins.text, []
+    flip = {"left": "right", "right": "left"}
+    for c in ins.claims:
+        span = text[c.span[0] : c.span[1]]
+        words = [m for m in find_mentions(span) if m.kind == "side" and m.value in flip]
+        if c.kind in ("turn", "door", "enter", "landmark") and words:
+            m = words[0]
+            out.append((f"flip {c.kind}", reword(ins, m.value, flip[m.value], c.span[0] + m.start)))
+        numbers = [m for m in find_mentions(span) if m.kind == "number"]
+        if c.kind == "distance" and numbers:
+            m = numbers[0]
+            old = span[m.start : m.end]
+            out.append(("distance", reword(ins, old, str(int(m.value) + 3), c.span[0] + m.start)))
+    named = [c for c in ins.claims if c.kind in ROOM_CLAIMS and c.room is not None]
+    if named and named[-1].kind != "exit":
+        k = ins.claims.index(named[-1])
+        last = ins.claims[k]
+        m = next(m for m in find_mentions(text[last.span[0] : last.span[1]]) if m.kind == "room")
+        true = {last.room_type, house.room_at(*ins.claims[-1].xy).type, "hallway"}
+        if last.kind == "stop" and last.door is not None:  # a doorway belongs to both rooms
+            true |= {house.room(r).type for r in house.doors[last.door].rooms}
+        other = next(r for r in house.rooms if r.type not in true)
+        at = last.span[0] + m.start
+        bad = reword(ins, text[at : last.span[0] + m.end], other.type, at)
+        claims = list(bad.claims)
+        claims[k] = replace(claims[k], room=other.id, room_type=other.type)
+        out.append(("final room", replace(bad, claims=tuple(claims))))
     return out
 
 
 @pytest.fixture(scope="session")
 def house() -> House:
     return hand_house()
+
+
+@pytest.fixture(scope="session")
+def tools() -> SimpleNamespace:
+    """The helpers above, for tests: ``tools.build``, ``tools.reword``, ``tools.arc_of``,
+    ``tools.hand_paths``, ``tools.mutants``."""
+    return SimpleNamespace(
+        build=build, reword=reword, arc_of=arc_of, hand_paths=hand_paths, mutants=mutants
+    )

@@ -35,14 +35,38 @@ def two_room_house() -> House:
     )
     furniture = (
         WARDROBE,
-        Furniture(1, "bed", 1, 5.8, 1.5, 3.14159265358979 / 2, (1.4, 2.0), 0.9, Material(
-            "red fabric", (0.62, 0.2, 0.2), 0.95)),
-        Furniture(2, "plant", 1, 6.6, 2.6, 0.0, (0.4, 0.4), 1.1, Material(
-            "green leaves", (0.22, 0.5, 0.22))),
+        Furniture(
+            1,
+            "bed",
+            1,
+            5.8,
+            1.5,
+            3.14159265358979 / 2,
+            (1.4, 2.0),
+            0.9,
+            Material("red fabric", (0.62, 0.2, 0.2), 0.95),
+        ),
+        Furniture(
+            2,
+            "plant",
+            1,
+            6.6,
+            2.6,
+            0.0,
+            (0.4, 0.4),
+            1.1,
+            Material("green leaves", (0.22, 0.5, 0.22)),
+        ),
     )
     return House(
-        seed=0, config={}, rooms=rooms, doors=(door,), furniture=furniture, walls=walls,
-        ceiling_height=H, wall_thickness=T,
+        seed=0,
+        config={},
+        rooms=rooms,
+        doors=(door,),
+        furniture=furniture,
+        walls=walls,
+        ceiling_height=H,
+        wall_thickness=T,
     )
 
 

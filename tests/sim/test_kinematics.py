@@ -74,7 +74,9 @@ def test_sliding_follows_the_free_axis():
     s = AgentState(1.9, 0.5, math.radians(30))
     assert step_agent(s, Action.FORWARD, GRID) == (s, True)
     slid, hit = step_agent(s, Action.FORWARD, GRID, sliding=True)
-    assert hit and slid.x == 1.9 and slid.y == pytest.approx(0.5 + 0.25 * math.sin(math.radians(30)))
+    assert (
+        hit and slid.x == 1.9 and slid.y == pytest.approx(0.5 + 0.25 * math.sin(math.radians(30)))
+    )
     corner = AgentState(1.9, 0.9, math.radians(45))
     assert step_agent(corner, Action.FORWARD, GRID, sliding=True) == (corner, True)
 

@@ -8,6 +8,8 @@ y = 0.05 is 0.55 m along -y; the wardrobe's front (y = 2.35) is 1.75 m along +y.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -47,7 +49,7 @@ def test_config_validation_names_the_field():
         ({"n_cameras": 2}, "n_cameras=2"),
         ({"vertical_fov_deg": 170}, "vertical_fov_deg=170"),
         ({"near": 0}, "near=0"),
-        ({"far": 40.0}, "far=40.0: expected > near"),
+        ({"far": 200.0}, r"far=200.0: expected metres in \(near=0.05, 100.0\]"),
     ]:
         with pytest.raises(ValueError, match=match):
             PanoramaConfig(**kwargs)
@@ -100,7 +102,7 @@ def test_depth_and_semantic_in_known_directions(sim):
     assert d[col(90)] == pytest.approx(1.75 / cos_e, abs=0.02)  # the wardrobe, to the left
     assert sem[HORIZON, col(90)] == category_id("wardrobe")
     assert sem[HORIZON, col(0)] == SEMANTIC_WALL
-    assert sem[-1, col(0)] == SEMANTIC_FLOOR and sem[0, col(0)] == SEMANTIC_CEILING
+    assert sem[-1, col(180)] == SEMANTIC_FLOOR and sem[0, col(180)] == SEMANTIC_CEILING
     # The door to room 1 is 24..53 degrees to the left; its frame and the bed behind it show.
     assert SEMANTIC_DOOR in sem[:, col(50) : col(20)]
     assert category_id("bed") in sem[:, col(50) : col(20)]
@@ -139,8 +141,12 @@ def test_render_is_world_fixed_and_deterministic(sim, house):
     assert fresh.renders == 2
     # Moving 0.3 m towards +x brings the wall ahead closer and leaves the side walls alone.
     moved = fresh.render((3.3, 0.6))
-    assert moved.depth[HORIZON, col(0), 0] == pytest.approx(a.depth[HORIZON, col(0), 0] - 0.3, abs=0.01)
-    assert moved.depth[HORIZON, col(-90), 0] == pytest.approx(a.depth[HORIZON, col(-90), 0], abs=0.01)
+    assert moved.depth[HORIZON, col(0), 0] == pytest.approx(
+        a.depth[HORIZON, col(0), 0] - 0.3, abs=0.01
+    )
+    assert moved.depth[HORIZON, col(-90), 0] == pytest.approx(
+        a.depth[HORIZON, col(-90), 0], abs=0.01
+    )
 
 
 def test_cache_snaps_counts_and_evicts(house):
@@ -175,3 +181,28 @@ def test_generated_house_renders_consistently_with_its_navgrid(sim):
         assert pano.depth[HORIZON - 1 : HORIZON + 1].min() > 0.18 - 0.05 - 0.03
         assert pano.depth.max() < CFG.far
     assert any(i >= 10 for i in seen)  # some furniture
+
+
+CHILD = """
+import sys
+import numpy as np
+from topovln.sim import PanoramaConfig, SimConfig, Simulator
+from topovln.world import generate_house
+
+sim = Simulator(generate_house(seed=1), SimConfig(pano=PanoramaConfig(semantic=True)))
+p = sim.render((float(sys.argv[2]), float(sys.argv[3])))
+np.savez(sys.argv[1], rgb=p.rgb, depth=p.depth, semantic=p.semantic)
+"""
+
+
+def test_fresh_process_renders_identical_pixels(sim, tmp_path):
+    # What an environment worker does: build the simulator from the house in a new interpreter.
+    house = generate_house(seed=1)
+    here = Simulator(house, SimConfig(pano=CFG))
+    xy = here.navgrid.sample_navigable(np.random.default_rng(5), 1)[0]
+    out = tmp_path / "pano.npz"
+    cmd = [sys.executable, "-c", CHILD, str(out), repr(float(xy[0])), repr(float(xy[1]))]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    theirs, mine = np.load(out), here.render(xy)
+    assert np.array_equal(theirs["rgb"], mine.rgb) and np.array_equal(theirs["depth"], mine.depth)
+    assert np.array_equal(theirs["semantic"], mine.semantic)

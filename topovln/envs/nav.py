@@ -156,8 +156,9 @@ class NavEnv(EnvBase):
         if self._pano_xy != xy:  # a turn keeps the position: reuse the panorama
             self._pano, self._pano_xy = self.sim.render(np.array(xy)), xy
         obs = {
-            "rgb": torch.from_numpy(self._pano.rgb),
-            "depth": torch.from_numpy(self._pano.depth),
+            # Copies: the simulator's arrays are read-only views shared with its render cache.
+            "rgb": torch.tensor(self._pano.rgb),
+            "depth": torch.tensor(self._pano.depth),
             "heading": torch.tensor([self.state.heading], dtype=torch.float32),
         }
         if self._pano.semantic is not None:

@@ -12,7 +12,7 @@ Example:
     >>> rng = np.random.default_rng(0)
     >>> ins = generate_instructions(house, path, rng, n=3)  # doctest: +SKIP
     >>> ins[0].text  # doctest: +SKIP
-    'Exit the bedroom and turn left. Walk down the hallway and stop next to the fridge in the kitchen.'
+    'Exit the bedroom and turn left. Walk down the hallway and stop next to the fridge.'
 """
 
 from __future__ import annotations
@@ -55,9 +55,9 @@ class _Detail:
 
 
 _DETAIL = {
-    "terse": _Detail(0.3, 0.9, 0.15, 1, 0.25, 0.0, 0.1, 0.3, 0.7, 0.5, 0.3),
-    "medium": _Detail(0.8, 0.9, 0.5, 2, 0.45, 0.25, 0.3, 0.5, 0.9, 0.7, 0.6),
-    "detailed": _Detail(1.0, 1.0, 0.9, 3, 0.7, 0.5, 0.5, 0.7, 1.0, 0.9, 0.8),
+    "terse": _Detail(0.15, 0.7, 0.1, 1, 0.2, 0.0, 0.1, 0.3, 0.6, 0.4, 0.2),
+    "medium": _Detail(0.5, 0.9, 0.35, 1, 0.5, 0.15, 0.25, 0.5, 0.8, 0.6, 0.4),
+    "detailed": _Detail(0.8, 1.0, 0.6, 2, 0.6, 0.3, 0.4, 0.7, 1.0, 0.8, 0.6),
 }
 
 
@@ -82,7 +82,10 @@ def _transitions(w: Writer, det: _Detail, used_turns: set[float]) -> list[Clause
         if not (first or last or w.chance(det.mid_rooms)):
             continue
         exit_clause = w.exit(prev) if first and w.chance(det.exit_start) else None
-        fused = next((t for t in turns if c.s - 1.5 <= t.s and t.s_end <= c.s + 0.5), None)
+        fused = next(
+            (t for t in turns if max(c.s - 1.5, prev.s0 + 0.1) <= t.s and t.s_end <= c.s + 0.5),
+            None,
+        )
         # "turn left into the hallway", unless the exit is said first (the turn comes before it).
         if fused is not None and exit_clause is None and w.chance(det.turns):
             turn = w.turn(fused.s, fused.s_end, fused.angle)
@@ -127,14 +130,15 @@ def _landmarks(w: Writer, det: _Detail) -> list[Clause]:
                 cands.append([a, b])
     cat = {f.id: f.category for f in w.house.furniture}
     weight = np.array([min(SALIENCE.get(cat[p.furniture], 1.0) for p in c) for c in cands])
-    order = np.argsort(-w.rng.random(len(cands)) ** (1.0 / np.maximum(weight, 1e-3)))
+    order = np.argsort(-(w.rng.random(len(cands)) ** (1.0 / np.maximum(weight, 1e-3))))
     chosen: list[list[Passing]] = []
     for k in order:
         if len(chosen) >= det.landmarks:
             break
         c = cands[int(k)]
-        taken = {p.furniture for x in chosen for p in x} | {cat[p.furniture] for x in chosen for p in x}
-        if any(p.furniture in taken or cat[p.furniture] in taken for p in c):
+        taken = {p.furniture for x in chosen for p in x}
+        taken_cats = {cat[i] for i in taken}
+        if any(p.furniture in taken or cat[p.furniture] in taken_cats for p in c):
             continue
         if any(abs(p.s - q.s) < 1.0 for x in chosen for q in x for p in c):
             continue
@@ -177,12 +181,12 @@ def _stop(w: Writer, det: _Detail, clauses: list[Clause]) -> Clause:
         d and d["kind"] in ("enter", "traverse") and d.get("room") == goal.room
         for _, d in clauses[-1].imp
     )
+    describe = not named  # a room named once is not described again
     if places and w.chance(det.stop_place):
-        place = w.pick(places)
-        return w.stop(place, name_room=place == "furniture" and (not named or w.chance(0.3)))
+        return w.stop(w.pick(places), name_room=not named or w.chance(0.2), describe=describe)
     if entered_last and route.length - clauses[-1].end <= 2.5:
-        return w.stop("here", name_room=False)
-    return w.stop("room", name_room=True)
+        return w.stop("here", name_room=False, describe=False)
+    return w.stop("room", name_room=True, describe=describe)
 
 
 def _sentences(w: Writer, clauses: list[Clause]) -> tuple[str, list[tuple[int, int, dict]]]:
@@ -218,9 +222,7 @@ def _sentences(w: Writer, clauses: list[Clause]) -> tuple[str, list[tuple[int, i
     return text, spans
 
 
-def _instruction(
-    w: Writer, level: str, start_heading: float | None
-) -> Instruction:
+def _instruction(w: Writer, level: str, start_heading: float | None) -> Instruction:
     det = _DETAIL[level]
     used_turns: set[float] = set()
     clauses = _transitions(w, det, used_turns)
@@ -232,7 +234,11 @@ def _instruction(
         and abs(math.degrees(t.angle)) >= w.cfg.turn_min_deg
         and w.chance(det.turns)
     ]
-    clauses += _landmarks(w, det)
+    # A landmark passed during a turn into a room would be worded out of order: leave it out.
+    spans = [(c.s, c.end) for c in clauses if c.end - c.s > 0.1]
+    clauses += [
+        m for m in _landmarks(w, det) if not any(a - 0.3 <= m.s <= b + 0.3 for a, b in spans)
+    ]
     clauses.sort(key=lambda c: c.s)  # stable: an exit stays before the entry at the same door
     first = _initial_turn(w, start_heading)
     if first is not None and w.chance(det.initial):
@@ -244,7 +250,12 @@ def _instruction(
     for a, b, d in spans:
         xy = w.route.at(d["s"])
         claims.append(
-            Claim(span=(a, b), xy=(float(xy[0]), float(xy[1])), vertex=nearest_vertex(w.route.path, xy), **d)
+            Claim(
+                span=(a, b),
+                xy=(float(xy[0]), float(xy[1])),
+                vertex=nearest_vertex(w.route.path, xy),
+                **d,
+            )
         )
     return Instruction(text, tuple(claims), level, start_heading)
 

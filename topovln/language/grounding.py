@@ -67,7 +67,7 @@ class _PathView:
 
     def _runs(self) -> list[tuple[int, float, float]]:
         runs: list[list] = []
-        for rid, s in zip(self.ids, self.ss):
+        for rid, s in zip(self.ids, self.ss, strict=True):
             if rid < 0:
                 continue
             if runs and runs[-1][0] == rid:
@@ -75,8 +75,8 @@ class _PathView:
             else:
                 runs.append([int(rid), float(s), float(s)])
         kept: list[list] = []
-        for r in runs:  # flicker joins the run before it; equal neighbours then join
-            if kept and r[2] - r[1] < MIN_RUN_M:
+        for i, r in enumerate(runs):  # flicker joins the run before it; equal neighbours join
+            if kept and r[2] - r[1] < MIN_RUN_M and i < len(runs) - 1:
                 kept[-1][2] = r[2]
             elif kept and kept[-1][0] == r[0]:
                 kept[-1][2] = r[2]
@@ -141,6 +141,10 @@ class _Checker:
         self.view = _PathView(house, path)
         self.mentions = find_mentions(ins.text)
         self.fail: list[str] = []
+        end = self.view.at(self.view.length)
+        room = house.room_at(end[0], end[1])
+        self.goal = room.id if room is not None else self.view.runs[-1][0]
+        self.doorway_rooms: set[int] = set()  # rooms of the door the path ends in, if said so
 
     def bad(self, c: Claim, why: str) -> None:
         self.fail.append(f"{c.kind} claim '{_span_text(self.ins, c)}' (s={c.s:.2f} m): {why}")
@@ -185,8 +189,9 @@ class _Checker:
         return c.room
 
     def descriptors(self, c: Claim, room_id: int, ms: list[Mention], stop: bool = False) -> None:
-        """"the bedroom with the blue bed" / "with the green walls": true of this room and of
-        no other room of its type. In a stop claim other furniture names the stop place."""
+        """Room descriptors ("the bedroom with the blue bed", "with the green walls") hold for
+        this room and for no other room of its type. In a stop claim other furniture names the
+        stop place."""
         text, room = self.ins.text, self.house.room(room_id)
         others = [r for r in self.house.rooms if r.type == room.type and r.id != room_id]
         for m in ms:
@@ -349,7 +354,7 @@ class _Checker:
             return None
         v, text = self.view, self.ins.text
         bearings, where = [], []
-        for m, fid in zip(cats, c.furniture):
+        for m, fid in zip(cats, c.furniture, strict=True):
             if not 0 <= fid < len(self.house.furniture):
                 self.bad(c, f"no furniture {fid}")
                 return None
@@ -410,12 +415,21 @@ class _Checker:
             self.bad(c, "says neither stop nor wait")
         if abs(c.s - v.length) > 0.1:
             self.bad(c, f"a stop is at the end ({v.length:.2f} m)")
-        goal = v.runs[-1][0]
-        end = v.at(v.length)
-        rooms = [m for m in ms if m.kind == "room"]
-        if rooms:
+        goal, end = self.goal, v.at(v.length)
+        kinds = {m.kind for m in ms}
+        if "door" in kinds:  # "wait in the doorway of the bathroom"
+            door = self.house.doors[c.door] if c.door is not None else None
+            if (
+                door is None
+                or goal not in door.rooms
+                or math.hypot(door.x - end[0], door.y - end[1]) > DOORWAY_M
+            ):
+                self.bad(c, "the end is not in a doorway of the goal room")
+            else:
+                self.doorway_rooms = set(door.rooms)
+        if "room" in kinds:
             room = self.room_words(c, ms)
-            if room is not None and room != goal:
+            if room is not None and room not in self.doorway_rooms | {goal}:
                 self.bad(c, f"the path ends in room {goal}, not room {room}")
                 return None
             if room is not None:
@@ -433,12 +447,6 @@ class _Checker:
             ]
             if not near:
                 self.bad(c, f"no {m.value} of the goal room within {STOP_NEAR_M} m of the end")
-        kinds = {m.kind for m in ms}
-        if "door" in kinds and not any(
-            goal in d.rooms and math.hypot(d.x - end[0], d.y - end[1]) <= DOORWAY_M
-            for d in self.house.doors
-        ):
-            self.bad(c, "the end is not in a doorway of the goal room")
         if "place" in kinds:
             r = self.house.room(goal)
             cx, cy = r.center
@@ -464,9 +472,11 @@ class _Checker:
         for m in self.mentions:
             if not any(c.span[0] <= m.start and m.end <= c.span[1] for c in claims):
                 self.fail.append(f"'{ins.text[m.start : m.end]}' at {m.start} belongs to no claim")
-        for a, b in zip(claims[:-1], claims[1:]):
+        for a, b in zip(claims[:-1], claims[1:], strict=False):
             if b.span[0] < a.span[1]:
-                self.fail.append(f"claims '{_span_text(ins, a)}' and '{_span_text(ins, b)}' overlap")
+                self.fail.append(
+                    f"claims '{_span_text(ins, a)}' and '{_span_text(ins, b)}' overlap"
+                )
         places: list[tuple[float, Claim]] = []
         rooms: list[tuple[float, Claim]] = []
         for i, c in enumerate(claims):
@@ -507,22 +517,31 @@ class _Checker:
             if s < furthest - ORDER_TOL_M:
                 self.bad(c, f"comes after a phrase about s={furthest:.1f} m but happens earlier")
             furthest = max(furthest, s)
-        for (k0, a), (k1, b) in zip(rooms[:-1], rooms[1:]):
+        for (k0, a), (k1, b) in zip(rooms[:-1], rooms[1:], strict=False):
             if k1 < k0:
-                self.bad(b, f"room change named after '{_span_text(self.ins, a)}' happens before it")
+                self.bad(
+                    b, f"room change named after '{_span_text(self.ins, a)}' happens before it"
+                )
 
     def ending(self, claims: list[Claim]) -> None:
         stops = [c for c in claims if c.kind == "stop"]
         if len(stops) != 1 or claims[-1].kind != "stop":
             self.fail.append(f"expected exactly one stop claim, last; found {len(stops)}")
-        goal = self.view.runs[-1][0]
-        named = [c for c in claims if c.kind in ("exit", "enter", "traverse", "stop") and c.room is not None]
+        goal = self.goal
+        named = [
+            c
+            for c in claims
+            if c.kind in ("exit", "enter", "traverse", "stop") and c.room is not None
+        ]
         if named:
             last = named[-1]
+            ok = {goal} | (self.doorway_rooms if last.kind == "stop" else set())
             if last.kind == "exit" and last.room == goal:
                 self.bad(last, "the last room named is left, but the path ends in it")
-            elif last.kind != "exit" and last.room != goal:
-                self.bad(last, f"the last room named is room {last.room}; the goal is in room {goal}")
+            elif last.kind != "exit" and last.room not in ok:
+                self.bad(
+                    last, f"the last room named is room {last.room}; the goal is in room {goal}"
+                )
 
 
 def check_instruction(house: House, path: np.ndarray, instruction: Instruction) -> list[str]:
@@ -530,7 +549,8 @@ def check_instruction(house: House, path: np.ndarray, instruction: Instruction) 
     each; an empty list means every phrase is grounded.
 
     Example:
-        >>> check_instruction(house, path, generate_instructions(house, path, rng)[0])  # doctest: +SKIP
+        >>> ins = generate_instructions(house, path, rng)[0]  # doctest: +SKIP
+        >>> check_instruction(house, path, ins)  # doctest: +SKIP
         []
     """
     return _Checker(house, path, instruction).run()

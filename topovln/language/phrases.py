@@ -9,8 +9,8 @@ are joined into sentences.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
@@ -93,8 +93,9 @@ class Writer:
         return out
 
     def room_ref(self, room_id: int, describe: bool = True) -> tuple[str, dict[str, Any]]:
-        """"the bedroom", or "the bedroom with the blue bed" when another bedroom exists; the
-        claim fields name the room and the furniture the descriptor relies on."""
+        """A room's name, with a descriptor ("the bedroom with the blue bed") when another room
+        of its type exists; the claim fields name the room and the furniture the descriptor
+        relies on."""
         room = self.house.room(room_id)
         text = f"the {self.room_word(room.type)}"
         fields: dict[str, Any] = {"room": room_id, "room_type": room.type, "word": room.type}
@@ -146,7 +147,9 @@ class Writer:
             return f"through the {door}", claim
         if with_side and c.side in ("left", "right"):
             claim.update(side=c.side, s_ref=c.s_ref)
-            ordinal = c.ordinal if c.ordinal is not None and c.ordinal <= len(ORDINAL_WORDS) else None
+            ordinal = (
+                c.ordinal if c.ordinal is not None and c.ordinal <= len(ORDINAL_WORDS) else None
+            )
             if ordinal is not None and (ordinal > 1 or self.chance(0.3)) and self.chance(0.7):
                 claim["ordinal"] = ordinal
                 which = f"the {ORDINAL_WORDS[ordinal - 1]} {door}"
@@ -251,9 +254,10 @@ class Writer:
             )
         return Clause([(text, claim)], None, s0, s1)
 
-    def stop(self, place: str, name_room: bool) -> Clause:
+    def stop(self, place: str, name_room: bool, describe: bool) -> Clause:
         """The stop clause; ``place`` is "furniture", "doorway", "middle", "room" or "here"
-        (only right after the goal room was entered near the goal)."""
+        (only right after the goal room was entered near the goal). ``describe`` allows a
+        descriptor for the room (when no earlier phrase named it)."""
         route, L = self.route, self.route.length
         goal = route.visits[-1].room
         claim: dict[str, Any] = {"kind": "stop", "s": L, "word": place}
@@ -266,18 +270,21 @@ class Writer:
             text = f"{verb} {prep} the {self.furniture_word(f, colour=self.chance(0.3))}"
             claim["furniture"] = (f.id,)
             if name_room:
-                ref, fields = self.room_ref(goal)
+                ref, fields = self.room_ref(goal, describe)
                 text = f"{text} in {ref}"
                 claim.update(fields, furniture=(f.id, *fields.get("furniture", ())), word=place)
+        elif place == "doorway":
+            door = self.house.doors[route.stop_door]
+            other = door.rooms[0] if door.rooms[1] == goal else door.rooms[1]
+            # "the doorway of the bathroom" names the room behind the door, not the hallway.
+            named = other if self.house.room(other).type != "hallway" and self.chance(0.7) else goal
+            ref, fields = self.room_ref(named, describe=False)
+            claim.update(fields, door=door.id, word=place)
+            text = self.pick((f"{verb} in the doorway of {ref}", f"{verb} at the door of {ref}"))
         else:
-            ref, fields = self.room_ref(goal, describe=place == "room")
+            ref, fields = self.room_ref(goal, describe)
             claim.update(fields, word=place)
-            if place == "doorway":
-                claim["door"] = route.stop_door
-                text = self.pick(
-                    (f"{verb} in the doorway of {ref}", f"{verb} at the door of {ref}")
-                )
-            elif place == "middle":
+            if place == "middle":
                 text = f"{verb} in the {self.pick(('middle', 'center'))} of {ref}"
             else:
                 text = f"{verb} {self.pick(('in', 'inside'))} {ref}"

@@ -20,7 +20,14 @@ import numpy as np
 from skimage.measure import approximate_polygon
 
 from topovln.language.config import InstructionConfig
-from topovln.language.polyline import as_path, arc_lengths, cross2, point_at, rect_distance, resample
+from topovln.language.polyline import (
+    arc_lengths,
+    as_path,
+    cross2,
+    point_at,
+    rect_distance,
+    resample,
+)
 from topovln.world.geometry import wrap_angle
 from topovln.world.house import House
 
@@ -88,7 +95,9 @@ class Route:
 
     def direction(self, s: float) -> np.ndarray:
         """Unit direction of travel at ``s`` on the simplified polyline."""
-        k = int(np.clip(np.searchsorted(self.simple_s, s, side="right") - 1, 0, len(self.simple) - 2))
+        k = int(
+            np.clip(np.searchsorted(self.simple_s, s, side="right") - 1, 0, len(self.simple) - 2)
+        )
         d = self.simple[k + 1] - self.simple[k]
         return d / np.linalg.norm(d)
 
@@ -118,7 +127,9 @@ def _simplify(points: np.ndarray, s: np.ndarray, tol: float) -> tuple[np.ndarray
 def _turns(simple: np.ndarray, simple_s: np.ndarray, length: float, cfg: InstructionConfig):
     seg = np.diff(simple, axis=0)
     heading = np.arctan2(seg[:, 1], seg[:, 0])
-    bends = [(simple_s[k], float(wrap_angle(heading[k] - heading[k - 1]))) for k in range(1, len(seg))]
+    bends = [
+        (simple_s[k], float(wrap_angle(heading[k] - heading[k - 1]))) for k in range(1, len(seg))
+    ]
     clusters: list[list[tuple[float, float]]] = []
     for s, a in bends:
         last = clusters[-1] if clusters else None
@@ -129,7 +140,9 @@ def _turns(simple: np.ndarray, simple_s: np.ndarray, length: float, cfg: Instruc
     raw = [(c[0][0], c[-1][0], sum(a for _, a in c)) for c in clusters]
     turns = []
     for i, (s0, s1, a) in enumerate(raw):
-        others = [r for j, r in enumerate(raw) if j != i and abs(math.degrees(r[2])) >= BEND_NOISE_DEG]
+        others = [
+            r for j, r in enumerate(raw) if j != i and abs(math.degrees(r[2])) >= BEND_NOISE_DEG
+        ]
         clear = (
             s0 >= END_MARGIN_M
             and s1 <= length - END_MARGIN_M
@@ -144,35 +157,35 @@ def _room_ids(house: House, points: np.ndarray) -> np.ndarray:
     valid = np.flatnonzero(ids >= 0)
     if len(valid) == 0:
         raise ValueError("path: no point of the path lies in a room of the house")
-    # Points outside every room (inside a wall's thickness) take the nearest valid neighbour.
+    # Points outside every room (inside a wall's thickness) take the next valid sample's room.
     nearest = valid[np.clip(np.searchsorted(valid, np.arange(len(ids))), 0, len(valid) - 1)]
     return np.where(ids >= 0, ids, ids[nearest])
 
 
 def _visits(ids: np.ndarray, s: np.ndarray) -> tuple[Visit, ...]:
     cuts = np.flatnonzero(np.diff(ids)) + 1
-    runs = [[int(ids[a]), float(s[a]), float(s[b - 1])] for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(ids)])]
-    for r, nxt in zip(runs[:-1], runs[1:]):  # runs meet halfway between samples
+    runs = [
+        [int(ids[a]), float(s[a]), float(s[b - 1])]
+        for a, b in zip(np.r_[0, cuts], np.r_[cuts, len(ids)], strict=True)
+    ]
+    for r, nxt in zip(runs[:-1], runs[1:], strict=False):  # runs meet halfway between samples
         r[2] = nxt[1] = (r[2] + nxt[1]) / 2
-    while len(runs) > 1:
-        short = [i for i, r in enumerate(runs) if r[2] - r[1] < MIN_VISIT_M]
-        if not short:
-            break
-        i = short[0]
-        j = i - 1 if i > 0 else i + 1  # absorb into the previous run (the next one at the start)
-        runs[j][1], runs[j][2] = min(runs[j][1], runs[i][1]), max(runs[j][2], runs[i][2])
+    # Interior runs shorter than MIN_VISIT_M join the run before them; the first and last runs
+    # stay whatever their length: they are the start and goal rooms.
+    i = 1
+    while i < len(runs) - 1:
+        if runs[i][2] - runs[i][1] >= MIN_VISIT_M:
+            i += 1
+            continue
+        runs[i - 1][2] = runs[i][2]
         del runs[i]
-        k = 1  # neighbours that became the same room join
-        while k < len(runs):
-            if runs[k][0] == runs[k - 1][0]:
-                runs[k - 1][2] = runs[k][2]
-                del runs[k]
-            else:
-                k += 1
+        if runs[i][0] == runs[i - 1][0]:  # the neighbours were one room all along
+            runs[i - 1][2] = runs[i][2]
+            del runs[i]
     return tuple(Visit(*r) for r in runs)
 
 
-def _door_side(route: Route, house: House, s_door: float, door_xy: np.ndarray):
+def _door_side(route: Route, s_door: float, door_xy: np.ndarray) -> tuple[str | None, float | None]:
     """Side of a door seen well before it (where the walker still heads along the room)."""
     for back in (1.5, 1.2, 2.0):
         s_ref = s_door - back
@@ -225,7 +238,7 @@ def _crossings(route: Route, house: House) -> tuple[Crossing, ...]:
         side = s_ref = ordinal = None
         if door_id is not None:
             door = house.doors[door_id]
-            side, s_ref = _door_side(route, house, s_b, np.array([door.x, door.y]))
+            side, s_ref = _door_side(route, s_b, np.array([door.x, door.y]))
             if side in ("left", "right"):
                 passed = _passed_doors(route, house, visits[i - 1], s_b, crossed)
                 if all(clean for _, _, clean in passed):

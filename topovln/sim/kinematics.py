@@ -5,10 +5,11 @@ for the agent's radius. Headings are whole multiples of 15 degrees, stored exact
 number of steps so that turning never accumulates floating point error.
 
 Example:
-    >>> state = AgentState(1.0, 2.0, 0.0)
-    >>> state, collided = step_agent(state, Action.TURN_LEFT, navgrid)
-    >>> round(math.degrees(state.heading))
-    15
+    >>> grid = NavGrid.from_house(generate_house(seed=0))
+    >>> state = AgentState(*grid.sample_navigable(np.random.default_rng(0), 1)[0], heading=0.0)
+    >>> state, collided = step_agent(state, Action.TURN_LEFT, grid)
+    >>> state.steps, round(math.degrees(state.heading))
+    (1, 15)
 """
 
 from __future__ import annotations

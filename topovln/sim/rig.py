@@ -14,9 +14,11 @@ to the surface along each panorama ray (what a 360 degree depth sensor measures,
 perspective z-depth); pixels where nothing lies within ``far`` read ``far``.
 
 Rendering uses SAPIEN's "minimal" camera shader, about three times faster than the default one on
-a CPU (lavapipe): 8-bit colour and one 16-bit integer target holding camera-space position in
-millimetres and the entity's ``per_scene_id``. The shader and picture formats are process-wide
-SAPIEN settings, set here before any camera exists.
+a CPU (lavapipe): 8-bit colour and one integer target holding camera-space position in
+millimetres and the entity's ``per_scene_id``. We read that target as int32 (int16 would overflow
+for points beyond 32.7 m, which a wide camera's corner rays reach within a 12 m far plane; the
+wider format costs no measurable time). The shader and picture formats are process-wide SAPIEN
+settings, set here before any camera exists.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from topovln.sim.scene import HouseScene
 from topovln.world.geometry import N_SECTORS
 
 _MM = 1e-3
-_INT16_MAX_M = 32.767  # camera-space coordinates are stored as int16 millimetres
+_MAX_FAR = 100.0
 _SEAM_MARGIN_PX = 1.0  # spare camera pixels beyond the seams so bilinear taps stay in one image
 
 
@@ -47,8 +49,7 @@ class PanoramaConfig:
     vertical_fov_deg: elevation span of the rows, degrees in (0, 150]; 90 spans -45..+45.
     semantic: also return the per-pixel semantic id channel.
     near: near clip plane, metres (> 0).
-    far: far clip and the depth of pixels where nothing was hit, metres; bounded so that every
-        visible point fits the renderer's int16 millimetre positions.
+    far: far clip and the depth of pixels where nothing was hit, metres (near < far <= 100).
     """
 
     height: int = 64
@@ -76,20 +77,8 @@ class PanoramaConfig:
             raise bad("vertical_fov_deg", "degrees in (0, 150]")
         if not self.near > 0:
             raise bad("near", "> 0 metres")
-        reach = self.far * self.corner_factor
-        if not (self.far > self.near and reach <= _INT16_MAX_M):
-            raise bad(
-                "far",
-                f"> near ({self.near}) and at most {_INT16_MAX_M / self.corner_factor:.2f} m "
-                f"(a camera corner ray at far reaches {reach:.1f} m, past int16 millimetres)",
-            )
-
-    @property
-    def corner_factor(self) -> float:
-        """Range of a camera's corner ray per metre of perspective depth."""
-        tx = math.tan(math.pi / self.n_cameras)
-        ty = math.tan(math.radians(self.vertical_fov_deg) / 2) / math.cos(math.pi / self.n_cameras)
-        return math.sqrt(1 + tx * tx + ty * ty)
+        if not self.near < self.far <= _MAX_FAR:
+            raise bad("far", f"metres in (near={self.near}, {_MAX_FAR}]")
 
     @classmethod
     def preset(cls, name: str, **overrides: object) -> PanoramaConfig:
@@ -162,7 +151,7 @@ def camera_layout(config: PanoramaConfig) -> CameraLayout:
 def _configure_renderer() -> None:
     sapien.render.set_camera_shader_dir("minimal")
     sapien.render.set_picture_format("Color", "r8g8b8a8unorm")
-    sapien.render.set_picture_format("PositionSegmentation", "r16g16b16a16sint")
+    sapien.render.set_picture_format("PositionSegmentation", "r32g32b32a32sint")
 
 
 class PanoramaRig:
@@ -197,8 +186,8 @@ class PanoramaRig:
         self._scene.add_entity(self._mount)
         mosaic = (lay.height, lay.width * config.n_cameras)
         self._rgb = np.zeros((*mosaic, 3), np.uint8)
-        self._pos = np.zeros((*mosaic, 4), np.int16)
-        # Fixed-point maps are several times faster to apply than float maps.
+        self._pos = np.zeros((*mosaic, 4), np.int32)
+        # Fixed-point maps apply about 30% faster than float maps (measured, cpu preset).
         self._linear = cv2.convertMaps(lay.map_x, lay.map_y, cv2.CV_16SC2)
         self._nearest = cv2.convertMaps(lay.map_x, lay.map_y, cv2.CV_16SC2, nninterpolation=True)
 

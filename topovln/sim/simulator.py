@@ -4,6 +4,8 @@ Build it inside the process that uses it (an environment worker): the SAPIEN sce
 picklable, so environments pass the house and the config and construct the simulator lazily.
 
 Example:
+    >>> import numpy as np
+    >>> from topovln.sim import Action, AgentState, Simulator
     >>> from topovln.world import generate_house
     >>> sim = Simulator(generate_house(seed=0))
     >>> state = AgentState(*sim.navgrid.sample_navigable(np.random.default_rng(0), 1)[0], 0.0)

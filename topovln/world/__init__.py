@@ -20,6 +20,7 @@ from topovln.world.house import (
     Room,
     WallSegment,
     category_id,
+    scene_id,
 )
 from topovln.world.house_io import load_house, save_house
 from topovln.world.navgrid import NavGrid
@@ -39,4 +40,5 @@ __all__ = [
     "generate_house",
     "load_house",
     "save_house",
+    "scene_id",
 ]

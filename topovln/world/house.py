@@ -216,3 +216,8 @@ class House:
         except json.JSONDecodeError as e:
             raise ValueError(f"{source}: not valid house JSON ({e})") from None
         return house_from_dict(data, source)
+
+
+def scene_id(seed: int) -> str:
+    """The scene id of the generated house with this seed (episode files' ``scene_id``)."""
+    return f"house-{seed:04d}"

@@ -1,0 +1,30 @@
+"""``topovln bench KIND``: run one benchmark and print its JSON report."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+
+# KIND -> ("module:function", help). The function takes the parsed options as keyword arguments.
+BENCHES: dict[str, tuple[str, str]] = {
+    "env": ("topovln.bench.env:bench_env", "renderer vs NavEnv vs ParallelEnv(2) throughput"),
+}
+
+
+def add(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("kind", choices=sorted(BENCHES), help="what to benchmark")
+    parser.add_argument("--scene-seed", type=int, default=0, help="house seed (default 0)")
+    parser.add_argument("--preset", choices=("cpu", "paper"), default="cpu")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.scene_seed < 0:
+        raise ValueError(f"--scene-seed {args.scene_seed}: seeds are >= 0")
+    module, _, func = BENCHES[args.kind][0].partition(":")
+    bench = getattr(importlib.import_module(module), func)
+    report = bench(scene_seed=args.scene_seed, preset=args.preset, seed=args.seed)
+    print(json.dumps(report, sort_keys=True))
+    return 0

@@ -1,0 +1,1 @@
+"""Jobs launched by recipes (``topovln run RECIPE``); each module registers one or more."""
