@@ -68,6 +68,7 @@ Preset = Literal["cpu", "paper"]
 JOB_MODULES: dict[str, str] = {
     "quickstart": "topovln.jobs.quickstart",
     "maps": "topovln.jobs.maps",
+    "dataset": "topovln.jobs.dataset",
 }
 
 _REGISTRY: dict[str, Job] = {}

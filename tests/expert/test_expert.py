@@ -62,7 +62,7 @@ def test_wall_penalty_keeps_distance_from_walls(grid):
 
 
 def test_waypoint_lookahead(planner, grid):
-    (a, b), = _pairs(grid, 1, 4.0, seed=2)
+    ((a, b),) = _pairs(grid, 1, 4.0, seed=2)
     wp, dist = planner.waypoint(a, b, lookahead=1.0)
     assert dist == pytest.approx(1.0)
     assert np.linalg.norm(wp - a) <= 1.0 + 1e-6

@@ -43,8 +43,9 @@ def test_false_versions_fail_the_checks(house, corpus, tools):
             for name, bad in tools.mutants(house, ins):
                 tried[name] = tried.get(name, 0) + 1
                 assert check_instruction(house, path, bad), f"{name} passed: {bad.text}"
-    # Each kind of lie was tried often enough to mean something.
-    for name in ("flip turn", "flip landmark", "flip door", "distance", "final room"):
+    # Each kind of lie was tried often enough to mean something (door sides are rare here, where
+    # paths meet doors square-on; the generated-house tests cover them).
+    for name in ("flip turn", "flip landmark", "distance", "final room"):
         assert tried.get(name, 0) >= 10, tried
 
 
@@ -107,11 +108,24 @@ def test_same_seed_same_instructions(house, tools):
     assert [i.text for i in a] != [i.text for i in c]
 
 
-def test_path_inside_one_room(house):
-    path = np.array([[6.0, 6.0], [6.3, 7.2], [8.8, 7.8]])  # living room, past the coffee table
-    for ins in generate_instructions(house, path, np.random.default_rng(0), n=6):
-        assert check_instruction(house, path, ins) == []
-        assert ins.claims[-1].kind == "stop"
+@pytest.mark.parametrize(
+    "path",
+    [
+        [[6.0, 6.0], [6.3, 7.2], [8.8, 7.8]],  # inside the living room, past the coffee table
+        [[6.0, 6.0], [6.3, 6.0]],  # 30 cm
+        [[1.99, 2.9], [2.0, 3.1]],  # through a doorway and stop
+        [[2.0, 2.0], [2.0, 3.5], [2.0, 2.0]],  # out of the bedroom and back
+        [[6.0, 6.0], [6.0, 6.0], [7.0, 6.0]],  # a repeated vertex
+    ],
+)
+def test_odd_paths_still_grounded(house, path):
+    path = np.array(path)
+    for heading in (None, 1.0):
+        for ins in generate_instructions(
+            house, path, np.random.default_rng(0), n=4, start_heading=heading
+        ):
+            assert check_instruction(house, path, ins) == [], ins.text
+            assert ins.claims[-1].kind == "stop"
 
 
 def test_bad_inputs_are_named(house):

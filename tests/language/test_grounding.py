@@ -133,3 +133,25 @@ def test_initial_turn_is_measured_from_the_start_heading(house, tools):
     assert failures(house, tools.build(text, PATH, items, first_leg + np.pi)) == []
     assert any("turns" in f for f in failures(house, tools.build(text, PATH, items, first_leg)))
     assert any("start heading" in f for f in failures(house, tools.build(text, PATH, items)))
+
+
+@pytest.mark.parametrize(
+    ("room_phrase", "stop_phrase", "ok"),
+    [
+        ("the bedroom with the red bed", "the white desk", True),
+        ("the bedroom with the desk", "the desk", True),
+        ("the bedroom with the beige walls", "the desk", True),
+        ("the bedroom with the blue bed", "the desk", False),  # that is the other bedroom
+        ("the bedroom with the bed", "the desk", False),  # both bedrooms have a bed
+        ("the bedroom with the blue walls", "the desk", False),
+        ("the bedroom", "the black desk", False),
+    ],
+)
+def test_colours_and_descriptors(house, tools, room_phrase, stop_phrase, ok):
+    path = np.array([[3.0, 4.0], [1.5, 4.4], [1.5, 5.6], [3.0, 6.5]])
+    text = f"Go into {room_phrase}. Stop next to {stop_phrase}."
+    items = [
+        (f"into {room_phrase}", "enter", 2.2, {"room": 3, "door": 2}),
+        (f"Stop next to {stop_phrase}", "stop", 4.5, {"furniture": (9,)}),
+    ]
+    assert (failures(house, tools.build(text, path, items), path) == []) == ok

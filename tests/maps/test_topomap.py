@@ -15,8 +15,16 @@ def _map():
     g.add_edges_from([(0, 1), (1, 2)])
     rgb = np.random.default_rng(0).integers(0, 255, (3, 4, 24, 3), dtype=np.uint8)
     depth = np.random.default_rng(1).random((3, 4, 24, 1), dtype=np.float32)
-    return TopoMap.from_graph("ag", "house-0001", g, np.array([0, 1, -1]), rgb, depth,
-                              trajectories=[np.zeros((5, 2)), np.ones((3, 2))], meta={"seed": 4})
+    return TopoMap.from_graph(
+        "ag",
+        "house-0001",
+        g,
+        np.array([0, 1, -1]),
+        rgb,
+        depth,
+        trajectories=[np.zeros((5, 2)), np.ones((3, 2))],
+        meta={"seed": 4},
+    )
 
 
 def test_from_graph_lists_both_directions_with_categories():

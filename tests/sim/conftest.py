@@ -6,6 +6,8 @@ wall, a wardrobe against the top wall of room 0 and a bed and a plant in room 1.
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from topovln.world.house import Door, Furniture, House, Material, Room, WallSegment
@@ -15,7 +17,10 @@ H = 2.6  # ceiling height
 PAINT = Material("white paint", (0.9, 0.9, 0.88))
 BLUE = Material("blue paint", (0.5, 0.6, 0.85))
 OAK = Material("oak wood", (0.7, 0.53, 0.36), 0.6)
-WARDROBE = Furniture(0, "wardrobe", 0, 3.0, 3.0 - T / 2 - 0.3, 0.0, (1.0, 0.6), 2.0, OAK)
+RED_FABRIC = Material("red fabric", (0.62, 0.2, 0.2), 0.95)
+LEAVES = Material("green leaves", (0.22, 0.5, 0.22))
+# Back against the wall y = 3, so its front faces -y (yaw pi, see Furniture).
+WARDROBE = Furniture(0, "wardrobe", 0, 3.0, 3.0 - T / 2 - 0.3, math.pi, (1.0, 0.6), 2.0, OAK)
 
 
 def two_room_house() -> House:
@@ -35,28 +40,8 @@ def two_room_house() -> House:
     )
     furniture = (
         WARDROBE,
-        Furniture(
-            1,
-            "bed",
-            1,
-            5.8,
-            1.5,
-            3.14159265358979 / 2,
-            (1.4, 2.0),
-            0.9,
-            Material("red fabric", (0.62, 0.2, 0.2), 0.95),
-        ),
-        Furniture(
-            2,
-            "plant",
-            1,
-            6.6,
-            2.6,
-            0.0,
-            (0.4, 0.4),
-            1.1,
-            Material("green leaves", (0.22, 0.5, 0.22)),
-        ),
+        Furniture(1, "bed", 1, 5.8, 1.5, math.pi / 2, (1.4, 2.0), 0.9, RED_FABRIC),
+        Furniture(2, "plant", 1, 6.6, 2.6, 0.0, (0.4, 0.4), 1.1, LEAVES),
     )
     return House(
         seed=0,

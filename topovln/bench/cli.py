@@ -9,6 +9,8 @@ import json
 # KIND -> ("module:function", help). The function takes the parsed options as keyword arguments.
 BENCHES: dict[str, tuple[str, str]] = {
     "env": ("topovln.bench.env:bench_env", "renderer vs NavEnv vs ParallelEnv(2) throughput"),
+    "maps": ("topovln.bench.maps:bench_maps", "time to build one house's maps, by phase"),
+    "expert": ("topovln.bench.expert:bench_expert", "expert follower: success and speed"),
 }
 
 

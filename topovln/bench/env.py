@@ -30,8 +30,9 @@ def _random_steps(env, steps: int, seed: int) -> float:
     return _rate(steps * max(1, env.batch_size.numel()), elapsed)
 
 
-def bench_env(scene_seed: int = 0, renders: int = 200, steps: int = 400, preset: str = "cpu",
-              seed: int = 0) -> dict:
+def bench_env(
+    scene_seed: int = 0, renders: int = 200, steps: int = 400, preset: str = "cpu", seed: int = 0
+) -> dict:
     pano = PanoramaConfig.preset(preset)
     nocache = NavEnvConfig(sim=SimConfig(pano=pano, cache_quantum=0.0))
     cached = NavEnvConfig(sim=replace(nocache.sim, cache_quantum=0.05))
@@ -47,18 +48,24 @@ def bench_env(scene_seed: int = 0, renders: int = 200, steps: int = 400, preset:
     render_rate = _rate(renders, time.perf_counter() - start)
     del sim
 
-    out = {"preset": preset, "pano": [pano.height, pano.width], "scene_seed": scene_seed,
-           "render_panos_per_s": render_rate}
+    out = {
+        "preset": preset,
+        "pano": [pano.height, pano.width],
+        "scene_seed": scene_seed,
+        "render_panos_per_s": render_rate,
+    }
     for name, cfg in (("nocache", nocache), ("cache", cached)):
         env = NavEnv(scene_seed=scene_seed, config=cfg, seed=seed)
         _random_steps(env, 20, seed)  # warm-up: shader compilation, first renders
         out[f"navenv_steps_per_s_{name}"] = _random_steps(env, steps, seed)
         if name == "cache":
-            out["cache_hit_rate"] = round(env.sim.cache.hits / max(1, env.sim.cache.hits +
-                                                                   env.sim.cache.misses), 3)
+            out["cache_hit_rate"] = round(
+                env.sim.cache.hits / max(1, env.sim.cache.hits + env.sim.cache.misses), 3
+            )
         env.close()
-    penv = make_batched_env(NavEnv, EnvPoolConfig(scene_seeds=(scene_seed,), workers=2),
-                            config=nocache, seed=seed)
+    penv = make_batched_env(
+        NavEnv, EnvPoolConfig(scene_seeds=(scene_seed,), workers=2), config=nocache, seed=seed
+    )
     try:
         _random_steps(penv, 20, seed)
         out["parallel2_steps_per_s"] = _random_steps(penv, steps // 2, seed)

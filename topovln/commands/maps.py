@@ -9,14 +9,20 @@ from pathlib import Path
 
 def add(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
-    for name, help in (("build", "build (or load) the maps of a house into the cache"),
-                       ("stats", "print map statistics as one JSON object"),
-                       ("show", "draw the maps over the house plan (PNG)")):
+    for name, help in (
+        ("build", "build (or load) the maps of a house into the cache"),
+        ("stats", "print map statistics as one JSON object"),
+        ("show", "draw the maps over the house plan (PNG)"),
+    ):
         p = sub.add_parser(name, help=help, description=help)
         p.add_argument("--scene-seed", type=int, required=True, help="house seed (>= 0)")
         p.add_argument("--cache", default="cache/maps", help="map store (default cache/maps)")
-        p.add_argument("--preset", choices=("cpu", "paper"), default="cpu",
-                       help="panorama size of the node pictures")
+        p.add_argument(
+            "--preset",
+            choices=("cpu", "paper"),
+            default="cpu",
+            help="panorama size of the node pictures",
+        )
         p.add_argument("--seed", type=int, default=0, help="exploration seed")
         if name == "show":
             p.add_argument("--out", default=None, help="output folder (default: maps-<scene>/)")
@@ -42,9 +48,12 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(house_map_stats(args.scene_seed, maps), sort_keys=True))
     else:
         out = Path(args.out or f"maps-{sid}")
-        paths = [write_png(out / f"{kind}.png", draw_map(house, topo)) for kind, topo in maps.items()]
+        paths = [
+            write_png(out / f"{kind}.png", draw_map(house, topo)) for kind, topo in maps.items()
+        ]
         if "ag" in maps:
-            paths.append(write_png(out / "exploration.png",
-                                   draw_exploration(house, maps["ag"].trajectories)))
+            paths.append(
+                write_png(out / "exploration.png", draw_exploration(house, maps["ag"].trajectories))
+            )
         print("\n".join(str(p) for p in paths))
     return 0

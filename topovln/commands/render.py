@@ -9,8 +9,7 @@ def add(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene-seed", type=int, required=True, help="house seed (>= 0)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--points", type=int, default=3, help="panoramas to render (default 3)")
-    parser.add_argument("--preset", choices=("cpu", "paper"), default="cpu",
-                        help="panorama size")
+    parser.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="panorama size")
     parser.add_argument("--seed", type=int, default=0, help="seed of the panorama points")
     parser.set_defaults(handler=run)
 
@@ -25,7 +24,8 @@ def run(args: argparse.Namespace) -> int:
     if args.points < 1:
         raise ValueError(f"--points {args.points}: render at least one panorama")
     house = generate_house(args.scene_seed)
-    paths = render_pictures(house, args.out, args.points, args.seed,
-                            SimConfig(pano=PanoramaConfig.preset(args.preset)))
+    paths = render_pictures(
+        house, args.out, args.points, args.seed, SimConfig(pano=PanoramaConfig.preset(args.preset))
+    )
     print("\n".join(str(p) for p in paths))
     return 0

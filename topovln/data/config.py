@@ -15,13 +15,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from topovln.data.files import SPLITS
 from topovln.expert import ExpertConfig
 from topovln.language.config import InstructionConfig
-from topovln.maps import MapsConfig
+from topovln.maps import MapsConfig, MapStore
 from topovln.sim import PanoramaConfig, SimConfig
 from topovln.world import HouseConfig
 
-SPLITS = ("train", "val_seen", "val_unseen", "test")
 SPLIT_SEED_STRIDE = 10_000
 # val_seen shares the train houses, so it has no offset of its own.
 SPLIT_SEED_OFFSET = {"train": 0, "val_unseen": SPLIT_SEED_STRIDE, "test": 2 * SPLIT_SEED_STRIDE}
@@ -152,6 +152,11 @@ class DatasetConfig:
                 sim=SimConfig(pano=PanoramaConfig.preset("paper")),
             )
         raise ValueError(f"DatasetConfig preset {name!r}: expected one of {list(PRESETS)}")
+
+    def map_store(self) -> MapStore:
+        """The map store holding the maps that this dataset's node paths index."""
+        return MapStore(self.maps_cache, self.maps, self.sim, grid_cell=self.house.nav_cell,
+                        agent_radius=self.house.agent_radius)
 
     def houses(self, split: str) -> int:
         """Number of houses of ``split``."""

@@ -149,7 +149,7 @@ class _Field:
             raise ValueError(f"{self.source}: {self.record}: missing field {path!r}")
         return d[key]
 
-    def int(self, v: Any, path: str, lo: int | None = None) -> int:
+    def integer(self, v: Any, path: str, lo: int | None = None) -> int:
         if isinstance(v, bool) or not isinstance(v, int) or (lo is not None and v < lo):
             raise self.fail(path, v, "an integer" + (f" >= {lo}" if lo is not None else ""))
         return v
@@ -161,12 +161,12 @@ class _Field:
             raise self.fail(path, v, "a number > 0")
         return float(v)
 
-    def str(self, v: Any, path: str) -> str:
+    def text(self, v: Any, path: str) -> str:
         if not isinstance(v, str) or not v:
             raise self.fail(path, v, "a non-empty string")
         return v
 
-    def list(self, v: Any, path: str, min_len: int = 0) -> list:
+    def items(self, v: Any, path: str, min_len: int = 0) -> list:
         if not isinstance(v, list) or len(v) < min_len:
             raise self.fail(path, v, f"a list of at least {min_len} items" if min_len else "a list")
         return v
@@ -180,7 +180,7 @@ class _Field:
         return vlnce_to_world(self.vector(v, path, 3))
 
     def path(self, v: Any, path: str, min_len: int) -> tuple[tuple[float, float], ...]:
-        items = self.list(v, path, min_len)
+        items = self.items(v, path, min_len)
         return tuple(self.position(p, f"{path}[{i}]") for i, p in enumerate(items))
 
 
@@ -203,11 +203,11 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
     if abs(yaw - steps * TURN_RAD) > HEADING_TOL:
         raise f.fail("start_rotation", rotation,
                      f"a heading that is a multiple of 15 degrees (got {math.degrees(yaw):.4f})")
-    goals = f.list(f.get(d, "goals", "goals"), "goals", 1)
+    goals = f.items(f.get(d, "goals", "goals"), "goals", 1)
     if len(goals) != 1:
         raise f.fail("goals", goals, "a list of exactly one goal")
     instruction = f.get(d, "instruction", "instruction")
-    tokens = f.list(f.get(instruction, "instruction_tokens", "instruction.instruction_tokens"),
+    tokens = f.items(f.get(instruction, "instruction_tokens", "instruction.instruction_tokens"),
                     "instruction.instruction_tokens")
     info = f.get(d, "info", "info")
     node_paths: dict[str, tuple[int, ...] | None] = {}
@@ -218,11 +218,11 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
         for kind, nodes in raw.items():
             p = f"info.node_paths.{kind}"
             node_paths[kind] = None if nodes is None else tuple(
-                f.int(n, f"{p}[{i}]", 0) for i, n in enumerate(f.list(nodes, p, 1)))
+                f.integer(n, f"{p}[{i}]", 0) for i, n in enumerate(f.items(nodes, p, 1)))
     return Episode(
-        episode_id=f.int(f.get(d, "episode_id", "episode_id"), "episode_id"),
-        trajectory_id=f.int(f.get(d, "trajectory_id", "trajectory_id"), "trajectory_id"),
-        scene_id=f.str(f.get(d, "scene_id", "scene_id"), "scene_id"),
+        episode_id=f.integer(f.get(d, "episode_id", "episode_id"), "episode_id"),
+        trajectory_id=f.integer(f.get(d, "trajectory_id", "trajectory_id"), "trajectory_id"),
+        scene_id=f.text(f.get(d, "scene_id", "scene_id"), "scene_id"),
         start_position=f.position(f.get(d, "start_position", "start_position"),
                                   "start_position"),
         start_heading=heading_from_steps(steps),
@@ -230,11 +230,11 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
                                  "goals[0].position"),
         goal_radius=f.number(f.get(goals[0], "radius", "goals[0].radius"), "goals[0].radius",
                              positive=True),
-        instruction_text=f.str(
+        instruction_text=f.text(
             f.get(instruction, "instruction_text", "instruction.instruction_text"),
             "instruction.instruction_text"),
         instruction_tokens=tuple(
-            f.int(t, f"instruction.instruction_tokens[{i}]", 0) for i, t in enumerate(tokens)),
+            f.integer(t, f"instruction.instruction_tokens[{i}]", 0) for i, t in enumerate(tokens)),
         reference_path=f.path(f.get(d, "reference_path", "reference_path"), "reference_path", 2),
         geodesic_distance=f.number(f.get(info, "geodesic_distance", "info.geodesic_distance"),
                                    "info.geodesic_distance", positive=True),
@@ -246,8 +246,8 @@ def ground_truth_from_vlnce(d: Any, source: str, key: str) -> GroundTruth:
     """Parse one entry (episode id ``key``) of a ``{split}_gt.json.gz`` file."""
     f = _Field(source, f"episode {key}")
     locations = f.path(f.get(d, "locations", "locations"), "locations", 1)
-    raw = f.list(f.get(d, "actions", "actions"), "actions", 1)
-    actions = tuple(f.int(a, f"actions[{i}]", 0) for i, a in enumerate(raw))
+    raw = f.items(f.get(d, "actions", "actions"), "actions", 1)
+    actions = tuple(f.integer(a, f"actions[{i}]", 0) for i, a in enumerate(raw))
     for i, a in enumerate(actions):
         if a > max(Action):
             raise f.fail(f"actions[{i}]", a, f"an action 0..{int(max(Action))}")
@@ -256,7 +256,7 @@ def ground_truth_from_vlnce(d: Any, source: str, key: str) -> GroundTruth:
     if len(locations) != len(actions):
         raise f.fail("locations", f"{len(locations)} locations", f"{len(actions)} (one per action)")
     gt = GroundTruth(locations, actions)
-    steps = f.int(f.get(d, "forward_steps", "forward_steps"), "forward_steps", 0)
+    steps = f.integer(f.get(d, "forward_steps", "forward_steps"), "forward_steps", 0)
     if steps != gt.forward_steps:
         raise f.fail("forward_steps", steps, f"{gt.forward_steps} (the FORWARD actions)")
     return gt

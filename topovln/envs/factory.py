@@ -44,8 +44,9 @@ def make_batched_env(
 ) -> EnvBase:
     """``pool.workers`` instances of ``env_cls(scene_seed=..., **env_kwargs)``, batched."""
     makers = [
-        functools.partial(env_cls, scene_seed=pool.scene_seeds[i % len(pool.scene_seeds)],
-                          **env_kwargs)
+        functools.partial(
+            env_cls, scene_seed=pool.scene_seeds[i % len(pool.scene_seeds)], **env_kwargs
+        )
         for i in range(pool.workers)
     ]
     batched = ParallelEnv if pool.backend == "parallel" else SerialEnv

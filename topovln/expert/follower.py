@@ -16,11 +16,16 @@ import math
 
 import numpy as np
 
-from topovln.sim.kinematics import Action
 from topovln.expert.planner import ExpertPlanner, path_length, point_along
+from topovln.sim.kinematics import Action
 from topovln.world.geometry import FORWARD_M, N_SECTORS, SECTOR_RAD, sector_distance, yaw_to_sector
 
-STOP, FORWARD, TURN_LEFT, TURN_RIGHT = Action.STOP, Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT
+STOP, FORWARD, TURN_LEFT, TURN_RIGHT = (
+    Action.STOP,
+    Action.FORWARD,
+    Action.TURN_LEFT,
+    Action.TURN_RIGHT,
+)
 
 
 def turn_towards(heading_sector: int, target_sector: int) -> Action:

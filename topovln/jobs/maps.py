@@ -3,11 +3,13 @@ with their statistics and pictures."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from topovln.expert import ExpertFollower, ExpertPlanner
+from topovln.io import atomic_write_text
 from topovln.maps import MapsConfig, MapStore
 from topovln.maps.stats import map_stats
 from topovln.recipes import Recipe, register_job
@@ -49,6 +51,25 @@ def house_map_stats(seed: int, maps: dict) -> dict:
     return {kind: map_stats(topo, grid, follower) for kind, topo in maps.items()}
 
 
+TABLE_KEYS = ("nodes", "edges", "mean_degree", "coverage", "edge_traversal", "components")
+
+
+def stats_table(rows: list[dict], kinds: tuple[str, ...]) -> str:
+    """Markdown table, one line per map kind: mean [min, max] of each statistic over houses."""
+    lines = [
+        "| map | houses | " + " | ".join(TABLE_KEYS) + " |",
+        "|---|---|" + "---|" * len(TABLE_KEYS),
+    ]
+    for kind in kinds:
+        sel = [r for r in rows if r["map"] == kind]
+        cells = []
+        for key in TABLE_KEYS:
+            v = np.array([r[key] for r in sel], dtype=float)
+            cells.append(f"{v.mean():.3g} [{v.min():.3g}, {v.max():.3g}]")
+        lines.append(f"| {kind} | {len(sel)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 @register_job("maps", config=MapsJobConfig)
 def run_maps(recipe: Recipe[MapsJobConfig], run: Run) -> dict:
     cfg = recipe.config
@@ -63,12 +84,17 @@ def run_maps(recipe: Recipe[MapsJobConfig], run: Run) -> dict:
             rows.append({"scene_seed": seed, "map": kind, **s})
         if cfg.pictures:
             for kind, topo in maps.items():  # drawings are BGR, the run takes RGB
-                run.log_image(f"maps/{scene_id(seed)}_{kind}", draw_map(house, topo)[..., ::-1],
-                              step=step)
+                run.log_image(
+                    f"maps/{scene_id(seed)}_{kind}", draw_map(house, topo)[..., ::-1], step=step
+                )
             if "ag" in maps:
-                run.log_image(f"maps/{scene_id(seed)}_exploration",
-                              draw_exploration(house, maps["ag"].trajectories)[..., ::-1],
-                              step=step)
+                run.log_image(
+                    f"maps/{scene_id(seed)}_exploration",
+                    draw_exploration(house, maps["ag"].trajectories)[..., ::-1],
+                    step=step,
+                )
+    atomic_write_text(run.dir / "stats.json", json.dumps(rows, indent=1))
+    atomic_write_text(run.dir / "stats.md", stats_table(rows, cfg.maps.kinds))
     summary = {"houses": len(cfg.scene_seeds), "built": store.built}
     for kind in cfg.maps.kinds:
         sel = [r for r in rows if r["map"] == kind]

@@ -41,8 +41,10 @@ class RolloutConfig:
 
     def __post_init__(self) -> None:
         if self.frames < 1 or self.frames_per_batch < 1:
-            raise ValueError(f"RolloutConfig: frames={self.frames} and frames_per_batch="
-                             f"{self.frames_per_batch} must be >= 1")
+            raise ValueError(
+                f"RolloutConfig: frames={self.frames} and frames_per_batch="
+                f"{self.frames_per_batch} must be >= 1"
+            )
 
 
 @dataclass(frozen=True)
@@ -66,8 +68,9 @@ class QuickstartConfig:
 def random_rollouts(cfg: RolloutConfig, env_cfg: NavEnvConfig, seed: int) -> dict:
     """Collect random-policy frames with a TorchRL collector; returns frames and frames/s."""
     env = make_batched_env(NavEnv, cfg.pool, config=env_cfg, seed=seed)
-    collector = Collector(env, policy=None, frames_per_batch=cfg.frames_per_batch,
-                          total_frames=cfg.frames)
+    collector = Collector(
+        env, policy=None, frames_per_batch=cfg.frames_per_batch, total_frames=cfg.frames
+    )
     frames, start, collisions = 0, None, 0.0
     try:
         for batch in collector:
@@ -79,8 +82,12 @@ def random_rollouts(cfg: RolloutConfig, env_cfg: NavEnvConfig, seed: int) -> dic
     finally:
         collector.shutdown()
     elapsed = time.perf_counter() - start if start is not None else float("nan")
-    return {"frames": frames, "frames_per_s": frames / elapsed if frames else 0.0,
-            "collision_rate": collisions / max(frames, 1), "workers": cfg.pool.workers}
+    return {
+        "frames": frames,
+        "frames_per_s": frames / elapsed if frames else 0.0,
+        "collision_rate": collisions / max(frames, 1),
+        "workers": cfg.pool.workers,
+    }
 
 
 @register_job("quickstart", config=QuickstartConfig)
@@ -90,8 +97,13 @@ def run_quickstart(recipe: Recipe[QuickstartConfig], run: Run) -> dict:
     for seed in cfg.scene_seeds:
         house = generate_house(seed)
         save_house(house, run.dir / "houses" / f"{scene_id(seed)}.json")
-        for path in render_pictures(house, run.dir / "pictures" / scene_id(seed),
-                                    cfg.picture_points, recipe.seed, cfg.env.sim):
+        for path in render_pictures(
+            house,
+            run.dir / "pictures" / scene_id(seed),
+            cfg.picture_points,
+            recipe.seed,
+            cfg.env.sim,
+        ):
             run.log_image(f"pictures/{scene_id(seed)}_{path.stem}", path, step=0)
     rollout = random_rollouts(cfg.rollouts, cfg.env, recipe.seed)
     run.log_scalars({f"rollouts/{k}": float(v) for k, v in rollout.items()}, step=0)

@@ -62,8 +62,8 @@ _DETAIL = {
 
 
 def _initial_turn(w: Writer, start_heading: float | None) -> Clause | None:
-    # Only when the first metre is straight: the turn is then onto a clear first leg.
-    if start_heading is None or w.route.bends_between(0.0, 1.0):
+    # Only onto a straight first metre: the turn is then onto a clear first leg.
+    if start_heading is None or w.route.length < 1.0 or w.route.bends_between(0.0, 1.0):
         return None
     d = w.route.direction(0.0)
     angle = float(wrap_angle(math.atan2(d[1], d[0]) - start_heading))
@@ -235,9 +235,9 @@ def _instruction(w: Writer, level: str, start_heading: float | None) -> Instruct
         and w.chance(det.turns)
     ]
     # A landmark passed during a turn into a room would be worded out of order: leave it out.
-    spans = [(c.s, c.end) for c in clauses if c.end - c.s > 0.1]
+    busy = [(c.s, c.end) for c in clauses if c.end - c.s > 0.1]
     clauses += [
-        m for m in _landmarks(w, det) if not any(a - 0.3 <= m.s <= b + 0.3 for a, b in spans)
+        m for m in _landmarks(w, det) if not any(a - 0.3 <= m.s <= b + 0.3 for a, b in busy)
     ]
     clauses.sort(key=lambda c: c.s)  # stable: an exit stays before the entry at the same door
     first = _initial_turn(w, start_heading)

@@ -24,7 +24,7 @@ from topovln.language.claims import Claim, Instruction
 from topovln.language.colours import colour_name
 from topovln.language.lexicon import ORDINAL_WORDS, Mention, find_mentions
 from topovln.language.polyline import arc_lengths, as_path, cross2, point_at, rect_distance
-from topovln.world.house import House
+from topovln.world.house import Furniture, House
 
 STEP = 0.05  # sampling of the path (m)
 MIN_RUN_M = 0.25  # room runs shorter than this are door-gap flicker
@@ -135,6 +135,15 @@ def _is_descriptor(text: str, mentions: list[Mention], m: Mention) -> bool:
     return _words_before(text, start, 2) == ["with", "the"]
 
 
+def _side_ok(word: str, bearing: float) -> bool:
+    """Whether a thing at ``bearing`` (degrees, counter-clockwise > 0) is ``word`` ("left",
+    "right", "ahead") of the walker."""
+    if word == "ahead":
+        return abs(bearing) <= AHEAD_MAX_DEG
+    lo, hi = SIDE_DEG
+    return lo <= (bearing if word == "left" else -bearing) <= hi
+
+
 class _Checker:
     def __init__(self, house: House, path: np.ndarray, ins: Instruction) -> None:
         self.house, self.ins = house, ins
@@ -153,13 +162,6 @@ class _Checker:
         return [m for m in self.mentions if m.start >= c.span[0] and m.end <= c.span[1]]
 
     # -- shared checks -------------------------------------------------------------------
-
-    def side_ok(self, c: Claim, word: str, bearing: float) -> bool:
-        if word == "ahead":
-            return abs(bearing) <= AHEAD_MAX_DEG
-        lo, hi = SIDE_DEG
-        sign = 1.0 if word == "left" else -1.0
-        return lo <= sign * bearing <= hi
 
     def door_bearing(self, c: Claim, door_id: int | None) -> float | None:
         if c.s_ref is None or door_id is None or not 0 <= door_id < len(self.house.doors):
@@ -188,6 +190,16 @@ class _Checker:
             return None
         return c.room
 
+    def pieces(self, room_id: int, category: str, colour: str | None) -> list[Furniture]:
+        """Furniture of ``category`` (and ``colour``, if given) in room ``room_id``."""
+        return [
+            f
+            for f in self.house.furniture
+            if f.room == room_id
+            and f.category == category
+            and (colour is None or colour_name(f.material.rgb) == colour)
+        ]
+
     def descriptors(self, c: Claim, room_id: int, ms: list[Mention], stop: bool = False) -> None:
         """Room descriptors ("the bedroom with the blue bed", "with the green walls") hold for
         this room and for no other room of its type. In a stop claim other furniture names the
@@ -197,19 +209,10 @@ class _Checker:
         for m in ms:
             if m.kind == "furniture" and _is_descriptor(text, self.mentions, m):
                 colour = _colour_of(text, self.mentions, m)
-
-                def has(rid: int, cat: str = m.value, col: str | None = colour) -> bool:
-                    return any(
-                        f.room == rid
-                        and f.category == cat
-                        and (col is None or colour_name(f.material.rgb) == col)
-                        for f in self.house.furniture
-                    )
-
                 what = f"{colour + ' ' if colour else ''}{m.value}"
-                if not has(room_id):
+                if not self.pieces(room_id, m.value, colour):
                     self.bad(c, f"room {room_id} has no {what}")
-                elif any(has(r.id) for r in others):
+                elif any(self.pieces(r.id, m.value, colour) for r in others):
                     self.bad(c, f"another {room.type} also has a {what}")
             elif m.kind == "colour":
                 if re.match(r"\s+walls\b", text[m.end :]):
@@ -277,7 +280,7 @@ class _Checker:
                 if bearing is not None:
                     if c.door is not None and room not in self.house.doors[c.door].rooms:
                         self.bad(c, f"door {c.door} does not lead into room {room}")
-                    elif not self.side_ok(c, m.value, bearing):
+                    elif not _side_ok(m.value, bearing):
                         self.bad(c, f"the door is at {bearing:+.0f} deg, not on the {m.value}")
         for k, (r, a, _) in enumerate(self.view.runs):
             if k > 0 and r == room and abs(a - c.s) <= PLACE_TOL_M:
@@ -314,7 +317,7 @@ class _Checker:
         ordinals = [m.value for m in ms if m.kind == "ordinal"]
         if sides:
             bearing = self.door_bearing(c, c.door)
-            if bearing is not None and not self.side_ok(c, sides[0], bearing):
+            if bearing is not None and not _side_ok(sides[0], bearing):
                 self.bad(c, f"the door is at {bearing:+.0f} deg, not {sides[0]}")
         if ordinals:
             if not sides or sides[0] == "ahead":
@@ -376,13 +379,14 @@ class _Checker:
             bearings.append(v.bearing(d, v.at(s_near), np.array([f.x, f.y])))
             where.append(s_near)
         sides = [m.value for m in ms if m.kind == "side"]
-        if sides and bearings and not self.side_ok(c, sides[0], bearings[0]):
+        if sides and bearings and not _side_ok(sides[0], bearings[0]):
             self.bad(c, f"it lies at {bearings[0]:+.0f} deg, not on the {sides[0]}")
         if len(bearings) == 2 and bearings[0] * bearings[1] >= 0:
             self.bad(c, "the two pieces are not on opposite sides of the path")
         return float(np.mean(where)) if where else None
 
-    def distance(self, c: Claim, ms: list[Mention], prev: Claim | None, nxt: Claim | None):
+    def distance(self, c: Claim, ms: list[Mention], reached: float, nxt: Claim | None) -> None:
+        """``reached``: the furthest place (m) the phrases before it took the walker to."""
         v, text = self.view, _span_text(self.ins, c).lower()
         if c.s_end is None or not 0 <= c.s <= c.s_end <= v.length + 1e-6:
             self.bad(c, "a distance claim needs 0 <= s <= s_end <= path length")
@@ -404,9 +408,8 @@ class _Checker:
             if abs(v.bearing(first, np.zeros(2), v.chord(s, min(s + 0.5, c.s_end)))) > 35:
                 self.bad(c, f"the path bends at s={s:.1f} m")
                 break
-        start = 0.0 if prev is None else max(prev.s, prev.s_end or prev.s)
         end = v.length if nxt is None else nxt.s
-        if abs(start - c.s) > PLACE_TOL_M or abs(end - c.s_end) > PLACE_TOL_M:
+        if abs(reached - c.s) > PLACE_TOL_M or abs(end - c.s_end) > PLACE_TOL_M:
             self.bad(c, "the stretch does not run between the phrases around it")
 
     def stop(self, c: Claim, ms: list[Mention], prev: Claim | None) -> float | None:
@@ -438,15 +441,15 @@ class _Checker:
             m for m in ms if m.kind == "furniture" and not _is_descriptor(text, self.mentions, m)
         ]
         for m in targets:
+            colour = _colour_of(text, self.mentions, m)
             near = [
                 f
-                for f in self.house.furniture
-                if f.category == m.value
-                and f.room == goal
-                and rect_distance(end[None], f.footprint)[0] <= STOP_NEAR_M
+                for f in self.pieces(goal, m.value, colour)
+                if rect_distance(end[None], f.footprint)[0] <= STOP_NEAR_M
             ]
             if not near:
-                self.bad(c, f"no {m.value} of the goal room within {STOP_NEAR_M} m of the end")
+                what = f"{colour + ' ' if colour else ''}{m.value}"
+                self.bad(c, f"no {what} of the goal room within {STOP_NEAR_M} m of the end")
         if "place" in kinds:
             r = self.house.room(goal)
             cx, cy = r.center
@@ -479,6 +482,7 @@ class _Checker:
                 )
         places: list[tuple[float, Claim]] = []
         rooms: list[tuple[float, Claim]] = []
+        reached = 0.0
         for i, c in enumerate(claims):
             if not 0 <= c.span[0] < c.span[1] <= len(ins.text):
                 self.fail.append(f"{c.kind} claim span {c.span} is outside the text")
@@ -498,7 +502,7 @@ class _Checker:
             elif c.kind == "door":
                 self.door(c, ms)
             elif c.kind == "distance":
-                self.distance(c, ms, prev, nxt)
+                self.distance(c, ms, reached, nxt)
             elif c.kind == "landmark":
                 at = self.landmark(c, ms) or c.s  # order by where it really is nearest
             else:
@@ -507,6 +511,7 @@ class _Checker:
                 if key is not None:
                     rooms.append((key, c))
             places.append((at, c))
+            reached = max(reached, c.s, c.s_end or c.s)
         self.order(places, rooms)
         self.ending(claims)
         return self.fail

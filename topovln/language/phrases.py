@@ -1,9 +1,10 @@
 """How each kind of event on a route is worded: R2R-like templates with synonyms.
 
-Every function returns ``Part``s: a text fragment and, when the fragment states something about
-the path, the fields of the claim it makes (kind, where, what). Fragments are joined by spaces
-into clauses; :mod:`topovln.language.generator` decides which events to mention and how clauses
-are joined into sentences.
+The :class:`Writer` methods return ``Part``s (a text fragment and, when the fragment states
+something about the path, the fields of the claim it makes: kind, where, what) or whole
+:class:`Clause`s of them. Fragments are joined by spaces into clauses;
+:mod:`topovln.language.generator` decides which events to mention and how clauses are joined into
+sentences.
 """
 
 from __future__ import annotations
@@ -53,13 +54,15 @@ class Writer:
 
     # -- names -------------------------------------------------------------------------------
 
-    def room_word(self, room_type: str) -> str:
-        forms = ROOM_WORDS[room_type]
+    def form(self, forms: tuple[str, ...]) -> str:
+        """The usual word (first) most of the time, else a synonym."""
         return forms[0] if len(forms) == 1 or self.chance(0.7) else self.pick(forms[1:])
 
+    def room_word(self, room_type: str) -> str:
+        return self.form(ROOM_WORDS[room_type])
+
     def furniture_word(self, f: Furniture, colour: bool = False) -> str:
-        forms = FURNITURE_WORDS[f.category]
-        word = forms[0] if len(forms) == 1 or self.chance(0.7) else self.pick(forms[1:])
+        word = self.form(FURNITURE_WORDS[f.category])
         name = colour_name(f.material.rgb) if colour else None
         return f"{name} {word}" if name else word
 

@@ -133,7 +133,15 @@ def _turns(simple: np.ndarray, simple_s: np.ndarray, length: float, cfg: Instruc
     clusters: list[list[tuple[float, float]]] = []
     for s, a in bends:
         last = clusters[-1] if clusters else None
-        if last and np.sign(last[-1][1]) == np.sign(a) and s - last[-1][0] < cfg.turn_merge_m:
+        # One turn: same sign, bends close together, and at most a half turn in all (a path that
+        # spirals round is several turns).
+        if (
+            last
+            and np.sign(last[-1][1]) == np.sign(a)
+            and s - last[-1][0] < cfg.turn_merge_m
+            and s - last[0][0] < 2 * cfg.turn_merge_m
+            and abs(sum(b for _, b in last) + a) <= math.pi
+        ):
             last.append((s, a))
         else:
             clusters.append([(s, a)])
@@ -186,10 +194,15 @@ def _visits(ids: np.ndarray, s: np.ndarray) -> tuple[Visit, ...]:
 
 
 def _door_side(route: Route, s_door: float, door_xy: np.ndarray) -> tuple[str | None, float | None]:
-    """Side of a door seen well before it (where the walker still heads along the room)."""
-    for back in (1.5, 1.2, 2.0):
-        s_ref = s_door - back
-        if s_ref < 1.0 or route.bends_between(s_ref - 1.0, s_ref + 0.2):
+    """Side of a door as the walker sees it before heading for it: from just before the last
+    turn towards it, or else from a little way back."""
+    turns = [
+        t.s - 0.2
+        for t in route.turns
+        if s_door - 3.0 <= t.s <= s_door and abs(math.degrees(t.angle)) >= BEND_NOISE_DEG
+    ]
+    for s_ref in turns[-1:] + [s_door - 1.5, s_door - 1.2, s_door - 2.0]:
+        if s_ref < 1.0 or route.bends_between(s_ref - 1.0, s_ref + 0.1):
             continue
         if np.linalg.norm(door_xy - route.at(s_ref)) < 0.5:
             continue
@@ -199,7 +212,6 @@ def _door_side(route: Route, s_door: float, door_xy: np.ndarray) -> tuple[str | 
             return "ahead", s_ref
         if 40 <= deg <= 140:
             return side, s_ref
-        return None, None
     return None, None
 
 

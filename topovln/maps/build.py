@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -42,54 +44,99 @@ class MapsConfig:
     def __post_init__(self) -> None:
         bad = [k for k in self.kinds if k not in MAP_KINDS]
         if bad or not self.kinds:
-            raise ValueError(f"MapsConfig.kinds={list(self.kinds)!r}: expected a non-empty subset "
-                             f"of {list(MAP_KINDS)}")
+            raise ValueError(
+                f"MapsConfig.kinds={list(self.kinds)!r}: expected a non-empty subset "
+                f"of {list(MAP_KINDS)}"
+            )
         if self.coverage_radius is not None and self.coverage_radius <= 0:
-            raise ValueError(f"MapsConfig.coverage_radius={self.coverage_radius!r}: must be > 0 "
-                             "or null")
+            raise ValueError(
+                f"MapsConfig.coverage_radius={self.coverage_radius!r}: must be > 0 or null"
+            )
 
 
 def maps_key(house: House, config: MapsConfig, render_signature: dict, seed: int) -> str:
     """Digest of every input of a house's maps: the house, the config, the renderer, the seed."""
     blob = json.dumps(
-        {"salt": FORMAT_SALT, "house": house.to_json(), "config": asdict(config),
-         "render": render_signature, "seed": seed},
-        sort_keys=True, default=str,
+        {
+            "salt": FORMAT_SALT,
+            "house": house.to_json(),
+            "config": asdict(config),
+            "render": render_signature,
+            "seed": seed,
+        },
+        sort_keys=True,
+        default=str,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+class _Timer:
+    """Accumulates wall time per phase into ``timings`` (seconds), when one is given."""
+
+    def __init__(self, timings: dict[str, float] | None):
+        self.timings = timings
+
+    @contextmanager
+    def __call__(self, phase: str):
+        start = time.perf_counter()
+        yield
+        if self.timings is not None:
+            self.timings[phase] = self.timings.get(phase, 0.0) + time.perf_counter() - start
+
+
 def build_maps(
-    house: House, simulator, grid: NavGrid, config: MapsConfig, seed: int, scene_id: str
+    house: House,
+    simulator,
+    grid: NavGrid,
+    config: MapsConfig,
+    seed: int,
+    scene_id: str,
+    timings: dict[str, float] | None = None,
 ) -> tuple[dict[str, TopoMap], list[Trajectory]]:
     """The requested maps of ``house`` and the exploration trajectories behind the AG map.
 
     ``simulator`` renders the node panoramas (anything with ``render(xy)`` returning an object
-    with ``rgb`` and ``depth``).
+    with ``rgb`` and ``depth``). ``timings``, if given, receives seconds per phase.
     """
+    timed = _Timer(timings)
     rng = np.random.default_rng([seed, house.seed])
     planner = ExpertPlanner(grid, config.expert)
     trajectories: list[Trajectory] = []
     graphs = {}
     if "ag" in config.kinds:
-        trajectories = explore(grid, ExpertFollower(planner), rng, config.exploration)
-        graphs["ag"] = agent_generated_graph(
-            grid, [t.positions for t in trajectories], config.reachability,
-            config.coverage_radius,
-        )
+        with timed("exploration"):
+            trajectories = explore(grid, ExpertFollower(planner), rng, config.exploration)
+        with timed("ag_graph"):
+            graphs["ag"] = agent_generated_graph(
+                grid,
+                [t.positions for t in trajectories],
+                config.reachability,
+                config.coverage_radius,
+            )
     if "predefined" in config.kinds:
-        graphs["predefined"] = predefined_graph(house, grid, config.predefined, config.reachability)
+        with timed("predefined_graph"):
+            graphs["predefined"] = predefined_graph(
+                house, grid, config.predefined, config.reachability
+            )
     maps = {}
     for kind, graph in graphs.items():
         order = sorted(graph.nodes)
         pos = np.array([graph.nodes[n]["pos"] for n in order])
-        panos = [simulator.render(p) for p in pos]
+        with timed("render_nodes"):
+            panos = [simulator.render(p) for p in pos]
         rooms = [room.id if (room := house.room_at(*p)) is not None else -1 for p in pos]
         maps[kind] = TopoMap.from_graph(
-            kind, scene_id, graph, np.array(rooms),
-            np.stack([p.rgb for p in panos]), np.stack([p.depth for p in panos]),
+            kind,
+            scene_id,
+            graph,
+            np.array(rooms),
+            np.stack([p.rgb for p in panos]),
+            np.stack([p.depth for p in panos]),
             trajectories=[t.positions for t in trajectories] if kind == "ag" else [],
-            meta={"seed": seed, "house_seed": house.seed,
-                  "sources": [graph.nodes[n].get("source", "") for n in order]},
+            meta={
+                "seed": seed,
+                "house_seed": house.seed,
+                "sources": [graph.nodes[n].get("source", "") for n in order],
+            },
         )
     return maps, trajectories

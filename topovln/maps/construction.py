@@ -19,7 +19,6 @@ from skimage.graph import MCP_Geometric
 
 from topovln.maps.reachability import (
     ReachabilityConfig,
-    line_of_sight,
     pairwise_reachability,
     reachability,
 )
@@ -52,17 +51,16 @@ def _last_reachable(
     n = len(positions)
     for start in range(i + 1, n, chunk):
         ks = np.arange(start, min(start + chunk, n))
-        re = reachability(grid, np.broadcast_to(positions[i], (len(ks), 2)), positions[ks],
-                          config.d_sp)
+        re = reachability(
+            grid, np.broadcast_to(positions[i], (len(ks), 2)), positions[ks], config.d_sp
+        )
         bad = np.flatnonzero(re <= config.p_sparse)
         if len(bad):
             return max(int(ks[bad[0]]) - 1, i + 1)
     return n - 1
 
 
-def connect_by_reachability(
-    grid: NavGrid, graph: nx.Graph, config: ReachabilityConfig
-) -> nx.Graph:
+def connect_by_reachability(grid: NavGrid, graph: nx.Graph, config: ReachabilityConfig) -> nx.Graph:
     """Add an edge between every pair of nodes with RE > p_sparse."""
     nodes = list(graph.nodes)
     pos = np.array([graph.nodes[n]["pos"] for n in nodes])
@@ -76,8 +74,9 @@ def merge_close_nodes(grid: NavGrid, graph: nx.Graph, config: ReachabilityConfig
     """Merge node pairs with RE > p_merge, most reachable pair first, until none is left.
 
     The surviving node keeps its own position (so its recorded panorama stays true) and inherits
-    the other's neighbours whose reachability from it stays above p_sparse. Since survivors never
-    move, the reachability matrix is computed once.
+    the other's neighbours whose reachability from it stays above p_sparse. A merge that would
+    split the map in two (the only link across a doorway) is skipped. Since survivors never move,
+    the reachability matrix is computed once.
     """
     graph = graph.copy()
     nodes = list(graph.nodes)
@@ -93,6 +92,14 @@ def merge_close_nodes(grid: NavGrid, graph: nx.Graph, config: ReachabilityConfig
         if graph.degree(drop) > graph.degree(keep):
             keep, drop = drop, keep
         k = index[keep]
+        lost = [
+            nb
+            for nb in graph.neighbors(drop)
+            if nb != keep and not graph.has_edge(keep, nb) and re[k, index[nb]] <= config.p_sparse
+        ]
+        candidate[a, b] = 0.0
+        if lost and _cuts_map(graph, keep, drop, lost):
+            continue  # this merge would split the map: keep both nodes
         for nb in list(graph.neighbors(drop)):
             if nb != keep and re[k, index[nb]] > config.p_sparse:
                 graph.add_edge(keep, nb)
@@ -101,6 +108,17 @@ def merge_close_nodes(grid: NavGrid, graph: nx.Graph, config: ReachabilityConfig
         candidate[d, :] = 0.0
         candidate[:, d] = 0.0
     return graph
+
+
+def _cuts_map(graph: nx.Graph, keep, drop, lost: list) -> bool:
+    """Whether removing ``drop`` (its kept edges moved to ``keep``) disconnects ``lost``."""
+    trial = graph.copy()
+    for nb in graph.neighbors(drop):
+        if nb != keep and nb not in lost:
+            trial.add_edge(keep, nb)
+    trial.remove_node(drop)
+    reach = nx.node_connected_component(trial, keep)
+    return any(nb not in reach for nb in lost)
 
 
 def repair_connectivity(grid: NavGrid, graph: nx.Graph, config: ReachabilityConfig) -> nx.Graph:
@@ -122,7 +140,6 @@ def repair_connectivity(grid: NavGrid, graph: nx.Graph, config: ReachabilityConf
         path = grid.shortest_path(pa[ia], pb[ib])
         chain = [na]
         for p in _bridge_points(grid, path, config.d_sp / 2)[1:-1]:
-            p = grid.snap(p)
             graph.add_node(next_id, pos=(float(p[0]), float(p[1])), source="bridge")
             chain.append(next_id)
             next_id += 1
@@ -133,27 +150,13 @@ def repair_connectivity(grid: NavGrid, graph: nx.Graph, config: ReachabilityConf
 
 
 def _bridge_points(grid: NavGrid, path: np.ndarray, spacing: float) -> np.ndarray:
-    """Points along ``path`` (ends included) at most ``spacing`` apart, each in sight of the next."""
-    dense = _resample(path, grid.cell)
-    out, i = [0], 0
-    while i < len(dense) - 1:
-        j = i + 1
-        while (
-            j + 1 < len(dense)
-            and np.linalg.norm(dense[j + 1] - dense[i]) <= spacing
-            and line_of_sight(grid, dense[i], dense[j + 1])
-        ):
-            j += 1
-        out.append(j)
-        i = j
-    return dense[out]
-
-
-def _resample(path: np.ndarray, step: float) -> np.ndarray:
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    s = np.append(np.arange(0.0, cum[-1], step), cum[-1])
-    return np.stack([np.interp(s, cum, path[:, 0]), np.interp(s, cum, path[:, 1])], axis=1)
+    """The path's corners (each in sight of the next), long straight runs split every
+    ``spacing`` metres."""
+    out = [path[0]]
+    for p, q in zip(path[:-1], path[1:], strict=True):
+        n = max(1, int(np.ceil(np.linalg.norm(q - p) / spacing)))
+        out.extend(p + (q - p) * k / n for k in range(1, n + 1))
+    return np.array(out)
 
 
 def fill_coverage_gaps(
@@ -170,8 +173,10 @@ def fill_coverage_gaps(
     cells = grid.to_cell(visited)
     costs = np.where(grid.free, 1.0, np.inf)
     while True:
-        starts = [tuple(int(v) for v in grid.to_cell(grid.snap(graph.nodes[n]["pos"])))
-                  for n in graph.nodes]
+        starts = [
+            tuple(int(v) for v in grid.to_cell(grid.snap(graph.nodes[n]["pos"])))
+            for n in graph.nodes
+        ]
         dist, _ = MCP_Geometric(costs, fully_connected=True).find_costs(starts)
         d = dist[cells[:, 0], cells[:, 1]] * grid.cell
         d[~np.isfinite(d)] = -1.0  # points off the main component cannot be covered
@@ -210,8 +215,9 @@ def agent_generated_graph(
     connect_by_reachability(grid, graph, config)
     graph = merge_close_nodes(grid, graph, config)
     if coverage_radius is not None:
-        graph = fill_coverage_gaps(grid, graph, np.concatenate(trajectories), coverage_radius,
-                                   config)
+        graph = fill_coverage_gaps(
+            grid, graph, np.concatenate(trajectories), coverage_radius, config
+        )
     return repair_connectivity(grid, graph, config)
 
 

@@ -34,8 +34,12 @@ class ExplorationConfig:
     """A leg that has not arrived after this many actions is abandoned."""
 
     def __post_init__(self) -> None:
-        for name in ("n_trajectories", "waypoints_per_trajectory", "candidates",
-                     "max_steps_per_waypoint"):
+        for name in (
+            "n_trajectories",
+            "waypoints_per_trajectory",
+            "candidates",
+            "max_steps_per_waypoint",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"ExplorationConfig.{name}={getattr(self, name)!r}: must be >= 1")
 

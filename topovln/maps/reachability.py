@@ -6,7 +6,6 @@ navigation grid: the straight segment between the two points stays in navigable 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,17 +44,21 @@ class ReachabilityConfig:
 def line_of_sight(grid: NavGrid, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Whether each straight segment a[i] -> b[i] stays in navigable space (vectorised).
 
-    ``a`` and ``b`` are [..., 2] world points; the segments are sampled every half cell.
+    ``a`` and ``b`` are [..., 2] world points. Each segment is sampled every quarter cell on its
+    own (so the answer for a segment never depends on what else is in the batch).
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     a, b = np.broadcast_arrays(a, b)
     flat_a, flat_b = a.reshape(-1, 2), b.reshape(-1, 2)
-    length = np.linalg.norm(flat_b - flat_a, axis=1)
-    n = max(2, int(math.ceil(length.max(initial=0.0) / (grid.cell / 2))) + 1)
-    t = np.linspace(0.0, 1.0, n)[None, :, None]
+    if len(flat_a) == 0:
+        return np.zeros(a.shape[:-1], dtype=bool)
+    counts = np.ceil(np.linalg.norm(flat_b - flat_a, axis=1) / (grid.cell / 4)).astype(int) + 1
+    counts = np.maximum(counts, 2)
+    k = np.arange(counts.max())[None, :]
+    t = (np.minimum(k, counts[:, None] - 1) / (counts[:, None] - 1))[..., None]
     pts = flat_a[:, None, :] + t * (flat_b - flat_a)[:, None, :]
-    ij = grid.to_cell(pts.reshape(-1, 2)).reshape(len(flat_a), n, 2)
+    ij = grid.to_cell(pts)
     ny, nx = grid.free.shape
     inside = (ij[..., 0] >= 0) & (ij[..., 0] < ny) & (ij[..., 1] >= 0) & (ij[..., 1] < nx)
     ok = np.zeros(ij.shape[:2], dtype=bool)

@@ -25,8 +25,12 @@ def coverage(topo: TopoMap, grid: NavGrid, radius: float = 2.0) -> float:
 
 
 def traverse_edge(
-    grid: NavGrid, follower: ExpertFollower, a: np.ndarray, b: np.ndarray,
-    tolerance: float = 0.5, max_steps: int = 200,
+    grid: NavGrid,
+    follower: ExpertFollower,
+    a: np.ndarray,
+    b: np.ndarray,
+    tolerance: float = 0.5,
+    max_steps: int = 200,
 ) -> bool:
     """Whether the expert follower, starting at ``a`` facing ``b``, stops within ``tolerance``
     metres of ``b`` using the agent's real kinematics."""

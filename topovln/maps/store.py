@@ -25,8 +25,14 @@ from topovln.world.navgrid import NavGrid
 class MapStore:
     """Builds or loads the maps of houses under ``root``."""
 
-    def __init__(self, root: str | Path, config: MapsConfig, sim_config, grid_cell: float = 0.05,
-                 agent_radius: float = 0.18):
+    def __init__(
+        self,
+        root: str | Path,
+        config: MapsConfig,
+        sim_config,
+        grid_cell: float = 0.05,
+        agent_radius: float = 0.18,
+    ):
         self.root = Path(root)
         self.config = config
         self.sim_config = sim_config
@@ -35,8 +41,11 @@ class MapStore:
         self.built = 0  # houses built (not loaded) by this store, for logs and tests
 
     def _signature(self) -> dict:
-        return {"sim": asdict(self.sim_config), "cell": self.grid_cell,
-                "agent_radius": self.agent_radius}
+        return {
+            "sim": asdict(self.sim_config),
+            "cell": self.grid_cell,
+            "agent_radius": self.agent_radius,
+        }
 
     def paths(self, scene_id: str) -> dict[str, Path]:
         return {kind: self.root / scene_id / f"{kind}.npz" for kind in self.config.kinds}

@@ -68,7 +68,9 @@ class TopoMap:
             if len(arr) != n:
                 raise ValueError(f"TopoMap.{name}: {len(arr)} rows for {n} nodes")
         if len(self.edges) != len(self.edge_cat):
-            raise ValueError(f"TopoMap: {len(self.edges)} edges but {len(self.edge_cat)} categories")
+            raise ValueError(
+                f"TopoMap: {len(self.edges)} edges but {len(self.edge_cat)} categories"
+            )
         if len(self.edges) and (self.edges.min() < 0 or self.edges.max() >= n):
             raise ValueError(f"TopoMap.edges: node index out of range 0..{n - 1}")
 
@@ -96,10 +98,23 @@ class TopoMap:
         pairs = sorted((index[a], index[b]) for a, b in graph.edges)
         edges = np.array([e for a, b in pairs for e in ((a, b), (b, a))], dtype=np.int64)
         edges = edges.reshape(-1, 2)
-        cats = edge_category(positions[edges[:, 0]], positions[edges[:, 1]]) if len(edges) else \
-            np.zeros(0, dtype=np.int64)
-        return cls(kind, scene_id, positions, np.asarray(rooms, dtype=np.int64), rgb, depth,
-                   edges, cats.astype(np.int64), list(trajectories or []), dict(meta or {}))
+        cats = (
+            edge_category(positions[edges[:, 0]], positions[edges[:, 1]])
+            if len(edges)
+            else np.zeros(0, dtype=np.int64)
+        )
+        return cls(
+            kind,
+            scene_id,
+            positions,
+            np.asarray(rooms, dtype=np.int64),
+            rgb,
+            depth,
+            edges,
+            cats.astype(np.int64),
+            list(trajectories or []),
+            dict(meta or {}),
+        )
 
     def graph(self) -> nx.Graph:
         """Undirected networkx view (node attribute ``pos``; edge attribute ``length``)."""
@@ -107,8 +122,9 @@ class TopoMap:
         for i, p in enumerate(self.positions):
             g.add_node(i, pos=tuple(p), room=int(self.rooms[i]))
         for a, b in self.edges:
-            g.add_edge(int(a), int(b), length=float(np.linalg.norm(self.positions[a] -
-                                                                   self.positions[b])))
+            g.add_edge(
+                int(a), int(b), length=float(np.linalg.norm(self.positions[a] - self.positions[b]))
+            )
         return g
 
     def neighbours(self, node: int) -> np.ndarray:
@@ -152,8 +168,15 @@ class TopoMap:
         meta = dict(self.meta, kind=self.kind, scene_id=self.scene_id, format=FORMAT_VERSION)
         buf = io.BytesIO()
         np.savez_compressed(
-            buf, positions=self.positions, rooms=self.rooms, rgb=self.rgb, depth=self.depth,
-            edges=self.edges, edge_cat=self.edge_cat, trajectories=traj, trajectory_ends=ends,
+            buf,
+            positions=self.positions,
+            rooms=self.rooms,
+            rgb=self.rgb,
+            depth=self.depth,
+            edges=self.edges,
+            edge_cat=self.edge_cat,
+            trajectories=traj,
+            trajectory_ends=ends,
             meta=np.array(json.dumps(meta, sort_keys=True)),
         )
         atomic_write_bytes(path, buf.getvalue())
@@ -186,7 +209,9 @@ class TopoMap:
                 raise ValueError(f"{path}: missing array 'meta'")
             meta = json.loads(str(data["meta"]))
         if meta.get("format") != FORMAT_VERSION:
-            raise ValueError(f"{path}: map format {meta.get('format')!r}, expected {FORMAT_VERSION}")
+            raise ValueError(
+                f"{path}: map format {meta.get('format')!r}, expected {FORMAT_VERSION}"
+            )
         ends = arrays.pop("trajectory_ends")
         traj = arrays.pop("trajectories")
         trajectories = np.split(traj, ends[:-1]) if len(ends) else []

@@ -21,9 +21,14 @@ def write_png(path: Path, img: np.ndarray) -> Path:
     return path
 
 
-def render_pictures(house: House, out: str | Path, points: int = 3, seed: int = 0,
-                    sim_config: SimConfig | None = None, simulator: Simulator | None = None
-                    ) -> list[Path]:
+def render_pictures(
+    house: House,
+    out: str | Path,
+    points: int = 3,
+    seed: int = 0,
+    sim_config: SimConfig | None = None,
+    simulator: Simulator | None = None,
+) -> list[Path]:
     """Write ``plan.png`` (with the panorama points marked) and ``pano_<i>.png`` strips."""
     out = Path(out)
     grid = NavGrid.from_house(house)
@@ -36,13 +41,24 @@ def render_pictures(house: House, out: str | Path, points: int = 3, seed: int = 
     for i, p in enumerate(xy):
         canvas.point(plan, p, (0, 0, 255), radius=7)
         c, r = canvas.world_to_px(p)
-        cv2.putText(plan, str(i), (int(c) + 8, int(r) - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                    (0, 0, 255), 2, cv2.LINE_AA)
+        cv2.putText(
+            plan,
+            str(i),
+            (int(c) + 8, int(r) - 8),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.6,
+            (0, 0, 255),
+            2,
+            cv2.LINE_AA,
+        )
         pano = sim.render(p)
         room = house.room_at(*p)
-        title = (f"point {i} at ({p[0]:.1f}, {p[1]:.1f}) in the {room.type if room else '?'}: "
-                 "RGB and depth (blue near, red far); ticks = world yaw")
-        written.append(write_png(out / f"pano_{i}.png", panorama_strip(pano.rgb, pano.depth,
-                                                                        title=title)))
+        title = (
+            f"point {i} at ({p[0]:.1f}, {p[1]:.1f}) in the {room.type if room else '?'}: "
+            "RGB and depth (blue near, red far); ticks = world yaw"
+        )
+        written.append(
+            write_png(out / f"pano_{i}.png", panorama_strip(pano.rgb, pano.depth, title=title))
+        )
     written.insert(0, write_png(out / "plan.png", plan))
     return written

@@ -51,10 +51,17 @@ def rasterize(
 
 
 def inflate(occupied: np.ndarray, cell: float, agent_radius: float) -> np.ndarray:
-    """Cells whose centre is farther than ``agent_radius`` from every occupied cell centre."""
+    """Cells whose centre is farther than ``agent_radius`` from every occupied cell centre, less
+    the slivers narrower than 3 cells (a morphological opening).
+
+    Slivers are where two inflated obstacles almost touch: the free cells there form a chain one
+    cell wide, often joined only diagonally. A grid search happily threads them, but an agent that
+    moves 0.25 m at 15 degree headings never can, so they are not navigable space.
+    """
     if not occupied.any():
         return np.ones_like(occupied)
-    return ndimage.distance_transform_edt(~occupied) * cell > agent_radius
+    free = ndimage.distance_transform_edt(~occupied) * cell > agent_radius
+    return ndimage.binary_opening(free, structure=EIGHT)
 
 
 def house_boxes(house: House) -> tuple[np.ndarray, np.ndarray]:

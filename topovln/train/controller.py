@@ -1,0 +1,421 @@
+"""Training C_high with DAgger on TorchRL collectors: an explicit loop, one iteration at a time.
+
+Iteration ``i`` (0 = the offline stage):
+
+1. ``beta_i = beta_decay ** i`` (1 at iteration 0: pure expert) goes into the ``DaggerMixing``
+   buffer and, with the current weights, to the collector workers
+   (``collector.update_policy_weights_()``).
+2. The collector runs the controller policy (Algorithm 1; each env step takes the expert's action
+   with probability beta) in ``PlanFollowEnv`` houses; every visited state is expert-labelled
+   (see ``topovln.train.samples``) and exactly ``offline_samples`` (i = 0) or
+   ``samples_per_iteration`` samples are added to the replay buffer on disk. The buffer holds at
+   most ``buffer_size`` samples; once full, TorchRL's round-robin writer overwrites the oldest.
+3. ``offline_epochs`` (i = 0) or ``epochs`` epochs of AdamW on the whole aggregated buffer
+   (0.5 CE(phi) + 0.5 MSE(rho) with rotation augmentation, ``ControllerLoss``).
+4. A short evaluation (success on fixed tasks in ``eval_scenes``), then a checkpoint.
+
+Resuming (same ``state_dir``) restarts at the iteration after the last checkpoint with the model,
+optimiser, RNG states and the buffer as they were then. Because every iteration writes a fixed
+number of samples, the slots a killed iteration wrote into are exactly those the resumed
+iteration rewrites, so nothing aggregated before the checkpoint that the schedule keeps is lost.
+
+Example:
+    >>> cfg = DaggerConfig.preset("cpu")
+    >>> result = train_controller(cfg, Path("runs/dagger"), seed=0)
+    >>> result.history[-1]["eval_success"]
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.envs import EnvBase, SerialEnv
+from torchrl.weight_update import SharedMemWeightSyncScheme
+
+from topovln.envs import EnvPoolConfig, NavEnvConfig, make_batched_env
+from topovln.envs.plan_follow import TASKS, PlanFollowConfig, PlanFollowEnv
+from topovln.modules.controller import ControllerConfig, ControllerLoss, HighLevelController
+from topovln.policies import DaggerMixing, build_controller_policy, dagger_policy
+from topovln.sim import PanoramaConfig, SimConfig
+from topovln.train.checkpoint import (
+    BUFFER,
+    CONTROLLER,
+    load_checkpoint,
+    save_checkpoint,
+    save_controller,
+)
+from topovln.train.rollouts import run_episodes
+from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
+from topovln.world.geometry import N_SECTORS
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class DaggerConfig:
+    """Everything a DAgger run of the controller needs; ``DaggerConfig.preset("cpu"|"paper")``."""
+
+    controller: ControllerConfig = field(default_factory=lambda: ControllerConfig.preset("cpu"))
+    """C_high architecture, loss weights, bias and localisation threshold."""
+    env: PlanFollowConfig = field(default_factory=PlanFollowConfig)
+    """Plan-following tasks (its panorama size must match the controller's)."""
+    train_scenes: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
+    """Houses the data is collected in (the "seen" houses; as the dataset's train split)."""
+    eval_scenes: tuple[int, ...] = (0, 1)
+    """Houses of the per-iteration evaluation (one env per house and task kind)."""
+    workers: int = 2
+    """Collector processes (MultiSyncCollector); 0 collects in this process (Collector)."""
+    envs_per_worker: int = 3
+    """Environments per collector process (a SerialEnv); houses are dealt round-robin."""
+    frames_per_batch: int = 240
+    """Frames per collector batch, over all workers."""
+    offline_samples: int = 24_000
+    """Samples collected with beta = 1 in iteration 0 (paper: 2M)."""
+    iterations: int = 3
+    """DAgger iterations after the offline stage."""
+    samples_per_iteration: int = 6_000
+    """Samples aggregated by each DAgger iteration."""
+    beta_decay: float = 0.75
+    """p of beta_i = p ** i."""
+    offline_epochs: int = 3
+    """Epochs over the buffer after the offline stage."""
+    epochs: int = 1
+    """Epochs over the aggregated buffer after each DAgger iteration (E)."""
+    batch_size: int = 64
+    """Training batch size."""
+    lr: float = 1e-3
+    """AdamW learning rate."""
+    weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    buffer_size: int = 40_000
+    """Most samples kept on disk (about 46 kB each at 32 x 96 panoramas); oldest overwritten."""
+    eval_episodes: int = 4
+    """Episodes per (house, task kind) of the per-iteration evaluation."""
+    fresh_samples: int = 1024
+    """Newly collected samples scored before training on them (generalisation to new states)."""
+    torch_threads: int = 2
+    """Torch threads of the training process (collector workers use one each)."""
+
+    def __post_init__(self) -> None:
+        ctrl, pano = self.controller, self.env.nav.sim.pano
+        if (ctrl.pano_height, ctrl.pano_width) != (pano.height, pano.width):
+            raise ValueError(
+                f"DaggerConfig: controller panoramas {ctrl.pano_height}x{ctrl.pano_width} differ "
+                f"from env.nav.sim.pano {pano.height}x{pano.width}"
+            )
+        if ctrl.depth_scale != self.env.depth_scale:
+            raise ValueError(
+                f"DaggerConfig: controller.depth_scale={ctrl.depth_scale} differs from "
+                f"env.depth_scale={self.env.depth_scale}"
+            )
+        if not self.train_scenes or not self.eval_scenes:
+            raise ValueError("DaggerConfig: train_scenes and eval_scenes must not be empty")
+        for name in ("workers", "iterations", "epochs", "fresh_samples"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"DaggerConfig.{name}={getattr(self, name)!r}: must be >= 0")
+        for name in ("envs_per_worker", "frames_per_batch", "offline_samples",
+                     "samples_per_iteration", "offline_epochs", "batch_size", "buffer_size",
+                     "eval_episodes", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"DaggerConfig.{name}={getattr(self, name)!r}: must be >= 1")
+        if self.frames_per_batch % max(self.workers, 1):
+            raise ValueError(
+                f"DaggerConfig.frames_per_batch={self.frames_per_batch} must be divisible by "
+                f"workers={self.workers}"
+            )
+        if not 0 < self.beta_decay <= 1:
+            raise ValueError(f"DaggerConfig.beta_decay={self.beta_decay!r}: must be in (0, 1]")
+        if not self.lr > 0 or self.weight_decay < 0:
+            raise ValueError(
+                f"DaggerConfig: lr={self.lr!r} must be > 0 and weight_decay="
+                f"{self.weight_decay!r} >= 0"
+            )
+        if self.batch_size > min(self.offline_samples, self.buffer_size):
+            raise ValueError(
+                f"DaggerConfig.batch_size={self.batch_size} exceeds offline_samples or buffer_size"
+            )
+
+    @classmethod
+    def preset(cls, name: str) -> DaggerConfig:
+        """"cpu": 32 x 96 panoramas, six houses, ~24k offline samples and three DAgger
+        iterations, sized for two CPU cores (< 45 min); "paper": the paper's C_high, 144 x 576
+        panoramas and 2M offline samples (about 1.2 MB a sample on disk: size buffer_size to
+        the disk)."""
+        if name == "cpu":
+            pano = PanoramaConfig.preset("cpu", height=32, width=96)
+            return cls(
+                controller=ControllerConfig.preset("cpu", pano_height=32, pano_width=96),
+                env=PlanFollowConfig(
+                    nav=NavEnvConfig(sim=SimConfig(pano=pano), max_steps=300),
+                    maps_dir="cache/maps-32x96",
+                ),
+            )
+        if name == "paper":
+            pano = PanoramaConfig.preset("paper")
+            return cls(
+                controller=ControllerConfig.preset("paper"),
+                env=PlanFollowConfig(nav=NavEnvConfig(sim=SimConfig(pano=pano))),
+                train_scenes=tuple(range(61)),
+                eval_scenes=(0, 1, 2, 3),
+                workers=8,
+                envs_per_worker=4,
+                frames_per_batch=1024,
+                offline_samples=2_000_000,
+                iterations=10,
+                samples_per_iteration=100_000,
+                offline_epochs=4,
+                epochs=4,
+                batch_size=128,
+                buffer_size=500_000,
+                eval_episodes=10,
+                torch_threads=8,
+            )
+        raise ValueError(f"DaggerConfig preset {name!r}: expected 'cpu' or 'paper'")
+
+    def beta(self, iteration: int) -> float:
+        """beta_i = p ** i: the probability that a collection step takes the expert's action."""
+        return self.beta_decay**iteration
+
+    def samples(self, iteration: int) -> int:
+        """Samples aggregated by ``iteration``."""
+        return self.offline_samples if iteration == 0 else self.samples_per_iteration
+
+
+@dataclass
+class TrainResult:
+    """What a run produced: per-iteration records, the controller file and the buffer size."""
+
+    history: list[dict[str, float]]
+    controller_path: Path
+    buffer_len: int
+
+
+def train_controller(
+    config: DaggerConfig,
+    state_dir: Path,
+    seed: int = 0,
+    on_iteration: Callable[[dict[str, float], list[dict[str, float]]], None] | None = None,
+) -> TrainResult:
+    """Run (or resume, from ``state_dir/checkpoint.pt``) the offline stage and the DAgger
+    iterations; ``on_iteration(record, history)`` is called after each checkpoint."""
+    state_dir = Path(state_dir)
+    state_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(config.torch_threads)
+    c_high = HighLevelController(config.controller)
+    loss_fn = ControllerLoss(c_high, config.controller)
+    optimiser = torch.optim.AdamW(c_high.parameters(), lr=config.lr,
+                                  weight_decay=config.weight_decay)
+    buffer = make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size)
+    history: list[dict[str, float]] = []
+    start, frames_total = 0, 0
+
+    state = load_checkpoint(state_dir)
+    if state is not None:
+        c_high.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimizer"])
+        loss_fn.generator.set_state(state["loss_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        buffer.loads(state_dir / BUFFER)
+        if len(buffer) != state["buffer_len"]:
+            raise ValueError(
+                f"{state_dir}: the buffer holds {len(buffer)} samples but the checkpoint says "
+                f"{state['buffer_len']} (killed while checkpointing?)"
+            )
+        start, frames_total, history = state["iteration"], state["frames"], state["history"]
+        log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
+
+    # Seeds of the envs and of the DAgger draws, per (run seed, first iteration, worker).
+    seeds = np.random.SeedSequence([seed, start]).generate_state(max(config.workers, 1) + 1)
+    c_high.eval()  # batch norm uses running statistics whenever the policy acts
+    mixing = DaggerMixing(1.0, seed=int(seeds[-1]))
+    policy = dagger_policy(build_controller_policy(config.controller, c_high), mixing)
+    collector = _make_collector(config, policy, [int(s) for s in seeds[:-1]])
+    eval_env = _eval_env(config)
+    try:
+        batches = iter(collector)
+        for iteration in range(start, config.iterations + 1):
+            record: dict[str, float] = {"iteration": iteration, "beta": config.beta(iteration)}
+            mixing.set_beta(config.beta(iteration))
+            collector.update_policy_weights_()
+
+            # Collect exactly `target` labelled samples with the current policy.
+            target, added, frames, fresh = config.samples(iteration), 0, 0, []
+            t0 = time.perf_counter()
+            while added < target:
+                batch = next(batches)
+                samples = frames_to_samples(batch, config.env.depth_scale, iteration)
+                samples = samples[: target - added]
+                buffer.extend(samples)
+                if sum(len(f) for f in fresh) < config.fresh_samples:
+                    fresh.append(samples[: config.fresh_samples].clone())
+                added, frames = added + len(samples), frames + batch.numel()
+            collect_s = time.perf_counter() - t0
+            frames_total += frames
+            record.update(frames=frames, frames_total=frames_total, samples=added,
+                          buffer_len=len(buffer), collect_s=collect_s,
+                          collect_fps=frames / collect_s)
+            if fresh:
+                record.update(_score(c_high, torch.cat(fresh)[: config.fresh_samples]))
+
+            # Train on the whole aggregated buffer.
+            epochs = config.offline_epochs if iteration == 0 else config.epochs
+            t0 = time.perf_counter()
+            record.update(_train_epochs(c_high, loss_fn, optimiser, buffer, epochs))
+            train_s = time.perf_counter() - t0
+            record.update(train_s=train_s)
+
+            # Evaluate on fixed tasks (reseeded: the same tasks every iteration).
+            t0 = time.perf_counter()
+            eval_env.set_seed(seed + 1_000_003)
+            c_high.eval()
+            record.update(_eval_metrics(run_episodes(
+                eval_env, build_controller_policy(config.controller, c_high),
+                config.eval_episodes)))
+            record["eval_s"] = time.perf_counter() - t0
+
+            history.append(record)
+            save_controller(state_dir / CONTROLLER, config.controller, c_high)
+            save_checkpoint(state_dir, {
+                "iteration": iteration + 1, "frames": frames_total, "history": history,
+                "model": c_high.state_dict(), "optimizer": optimiser.state_dict(),
+                "loss_rng": loss_fn.generator.get_state(), "torch_rng": torch.get_rng_state(),
+                "buffer_len": len(buffer),
+            }, buffer)
+            log.info("iteration %d: %s", iteration,
+                     " ".join(f"{k}={v:.4g}" for k, v in record.items()))
+            if on_iteration is not None:
+                on_iteration(record, history)
+    finally:
+        collector.shutdown()
+        eval_env.close()
+    return TrainResult(history, state_dir / CONTROLLER, len(buffer))
+
+
+def _train_epochs(
+    c_high: HighLevelController,
+    loss_fn: ControllerLoss,
+    optimiser: torch.optim.Optimizer,
+    buffer,
+    epochs: int,
+) -> dict[str, float]:
+    """``epochs`` passes over the buffer; mean losses and metrics, and samples/s."""
+    c_high.train()
+    steps = epochs * (len(buffer) // buffer.batch_size)
+    sums: dict[str, float] = {}
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        out = loss_fn(*sample_inputs(buffer.sample()))
+        optimiser.zero_grad(set_to_none=True)
+        out["loss"].backward()
+        optimiser.step()
+        for key, value in out.items():
+            sums[key] = sums.get(key, 0.0) + float(value)
+    c_high.eval()
+    elapsed = time.perf_counter() - t0
+    metrics = {f"train_{k}": v / max(steps, 1) for k, v in sums.items()}
+    metrics["train_steps"] = steps
+    metrics["train_samples_per_s"] = steps * buffer.batch_size / max(elapsed, 1e-9)
+    return metrics
+
+
+@torch.no_grad()
+def _score(c_high: HighLevelController, samples) -> dict[str, float]:
+    """Accuracy of the current C_high on samples it has not been trained on yet."""
+    c_high.eval()
+    o_prev, o_curr, o_k, phi, rho = sample_inputs(samples)
+    logits, rho_pred = [], []
+    for i in range(0, len(phi), 256):
+        lg, r = c_high(o_prev[i : i + 256], o_curr[i : i + 256], o_k[i : i + 256])
+        logits.append(lg)
+        rho_pred.append(r.squeeze(-1))
+    pred = torch.cat(logits).argmax(-1)
+    off = (pred - phi) % N_SECTORS
+    return {
+        "fresh_phi_accuracy": float((off == 0).float().mean()),
+        "fresh_phi_within1": float(((off <= 1) | (off >= N_SECTORS - 1)).float().mean()),
+        "fresh_rho_abs_error": float((torch.cat(rho_pred) - rho).abs().mean()),
+    }
+
+
+def _eval_metrics(results) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for name in ("success", "oscillations", "premature_advances", "steps"):
+        out[f"eval_{name}"] = float(np.mean([r.metrics[name] for r in results]))
+    for kind, task in enumerate(TASKS):
+        sel = [r.metrics["success"] for r in results if r.kind == kind]
+        if sel:
+            out[f"eval_success_{task}"] = float(np.mean(sel))
+    return out
+
+
+# --- collectors and envs (module-level functions: workers are spawned, so they must pickle) ----
+
+
+def worker_env(scenes: tuple[int, ...], config: PlanFollowConfig, seed: int) -> EnvBase:
+    """One collector worker's envs: a SerialEnv over ``scenes`` (one env per house), seeded."""
+    env = make_batched_env(
+        PlanFollowEnv, EnvPoolConfig(scene_seeds=scenes, workers=len(scenes), backend="serial"),
+        config=config,
+    )
+    env.set_seed(seed)
+    return env
+
+
+def collection_policy(config: ControllerConfig, seed: int) -> torch.nn.Module:
+    """A worker's DAgger policy: its own C_high copy (eval mode) and mixing seed; the weights
+    and beta arrive through ``update_policy_weights_``."""
+    c_high = HighLevelController(config).eval()
+    return dagger_policy(build_controller_policy(config, c_high), DaggerMixing(1.0, seed=seed))
+
+
+def worker_scenes(config: DaggerConfig, worker: int) -> tuple[int, ...]:
+    """Houses of ``worker``'s envs: env j gets train_scenes[(worker + W * j) % len]."""
+    w, scenes = max(config.workers, 1), config.train_scenes
+    return tuple(scenes[(worker + w * j) % len(scenes)] for j in range(config.envs_per_worker))
+
+
+def _make_collector(config: DaggerConfig, policy: torch.nn.Module, seeds: list[int]):
+    envs = [
+        functools.partial(worker_env, worker_scenes(config, w), config.env, seeds[w])
+        for w in range(max(config.workers, 1))
+    ]
+    common = dict(frames_per_batch=config.frames_per_batch, total_frames=-1, compact_obs=True)
+    if config.workers == 0:
+        return Collector(envs[0](), policy, **common)
+    return MultiSyncCollector(
+        envs,
+        policy=policy,
+        policy_factory=[
+            functools.partial(collection_policy, config.controller, s) for s in seeds
+        ],
+        weight_sync_schemes={"policy": SharedMemWeightSyncScheme()},
+        cat_results="stack",
+        **common,
+    )
+
+
+def _eval_env(config: DaggerConfig) -> EnvBase:
+    """One env per (evaluation house, task kind), expert labels off."""
+    makers = []
+    for scene in config.eval_scenes:
+        for kind in range(len(TASKS)):
+            probs = tuple(float(i == kind) for i in range(len(TASKS)))
+            cfg = replace(config.env, task_probs=probs, labels=False)
+            makers.append(functools.partial(PlanFollowEnv, scene_seed=scene, config=cfg))
+    return SerialEnv(len(makers), makers)
+
+
+def success_curve(history: list[dict[str, Any]]) -> tuple[list[int], list[float]]:
+    """(iterations, evaluation success) of a run's history, for plots."""
+    its = [int(r["iteration"]) for r in history]
+    return its, [float(r.get("eval_success", math.nan)) for r in history]

@@ -1,0 +1,278 @@
+"""Episodes as planner samples: one per (episode, map kind) with a node path, batched into the
+padded tensordicts the planners read, plus exact geodesic node-to-goal distances for SR / OS / NE.
+
+An episode discarded for a map kind (start or goal > 2 m from every node: its node path is null)
+is skipped for that kind only.
+
+Example:
+    >>> source = DatasetMaps.open("data/topovln-cpu", maps_cache="cache/maps")  # doctest: +SKIP
+    >>> data = load_planner_data(source, "train", ("ag",), extractor, "cache/node_feat")  # doctest: +SKIP
+    >>> for rows, batch in data.batches(16, np.random.default_rng(0)): ...  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from collections import Counter
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torch.nn.utils.rnn import pad_sequence
+
+from topovln import keys
+from topovln.data.config import DatasetConfig
+from topovln.data.episode import Episode
+from topovln.data.files import card_file, load_card, load_scene, load_split
+from topovln.maps import MapStore, TopoMap
+from topovln.modules.features import NodeFeatureExtractor, map_features
+from topovln.modules.planner import PLAN_START, PLAN_TARGET
+from topovln.recipes import build
+from topovln.world import House, NavGrid
+
+MAP_KIND_CHOICES = ("ag", "predefined", "both")
+
+
+def map_kinds(choice: str) -> tuple[str, ...]:
+    """The map kinds a config's `map_kind` ("ag", "predefined" or "both") stands for."""
+    if choice not in MAP_KIND_CHOICES:
+        raise ValueError(f"map_kind={choice!r}: expected one of {MAP_KIND_CHOICES}")
+    return ("ag", "predefined") if choice == "both" else (choice,)
+
+
+class DatasetMaps:
+    """The houses, maps and navigation grids a dataset folder was built on (read from its card:
+    the maps are fetched from the map store under `maps_cache`, built there if missing)."""
+
+    def __init__(self, root: str | os.PathLike[str], config: DatasetConfig,
+                 maps_cache: str | os.PathLike[str]) -> None:
+        self.root = Path(root)
+        self.config = config
+        self.store = MapStore(maps_cache, config.maps, config.sim,
+                              grid_cell=config.house.nav_cell,
+                              agent_radius=config.house.agent_radius)
+        self._houses: dict[str, House] = {}
+        self._maps: dict[str, dict[str, TopoMap]] = {}
+        self._grids: dict[str, NavGrid] = {}
+
+    @classmethod
+    def open(cls, root: str | os.PathLike[str], maps_cache: str | os.PathLike[str]
+             ) -> DatasetMaps:
+        """Read the dataset's build config from `root/card.json`."""
+        card = load_card(root)
+        if "config" not in card:
+            raise ValueError(f"{card_file(root)}: no 'config' block (built by an older "
+                             "topovln?); rebuild the dataset")
+        config = build(DatasetConfig, card["config"], f"{card_file(root)}: config")
+        return cls(root, config, maps_cache)
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        return tuple(self.config.maps.kinds)
+
+    def house(self, scene_id: str) -> House:
+        if scene_id not in self._houses:
+            self._houses[scene_id] = load_scene(self.root, scene_id)
+        return self._houses[scene_id]
+
+    def maps(self, scene_id: str) -> dict[str, TopoMap]:
+        if scene_id not in self._maps:
+            self._maps[scene_id] = self.store.get(self.house(scene_id), scene_id,
+                                                  self.config.maps_seed)
+        return self._maps[scene_id]
+
+    def map_file(self, scene_id: str, kind: str) -> Path:
+        return self.store.paths(scene_id)[kind]
+
+    def grid(self, scene_id: str) -> NavGrid:
+        if scene_id not in self._grids:
+            h = self.config.house
+            self._grids[scene_id] = NavGrid.from_house(self.house(scene_id), h.nav_cell,
+                                                       h.agent_radius)
+        return self._grids[scene_id]
+
+    def episodes(self, split: str) -> list[Episode]:
+        return load_split(self.root, split)
+
+
+@dataclass(frozen=True)
+class MapTensors:
+    """One map's planner tensors (unbatched) and the map itself."""
+
+    topo: TopoMap
+    node_feat: torch.Tensor  # float32 [N, F]
+    edge_index: torch.Tensor  # int64 [E, 2]
+    edge_cat: torch.Tensor  # int64 [E]
+
+    @classmethod
+    def of(cls, topo: TopoMap, node_feat: torch.Tensor) -> MapTensors:
+        if node_feat.shape[0] != topo.num_nodes:
+            raise ValueError(f"MapTensors: {node_feat.shape[0]} feature rows for the "
+                             f"{topo.num_nodes} nodes of {topo.scene_id}/{topo.kind}")
+        return cls(topo, node_feat.float(), torch.as_tensor(topo.edges, dtype=torch.int64),
+                   torch.as_tensor(topo.edge_cat, dtype=torch.int64))
+
+
+@dataclass(frozen=True)
+class PlannerSample:
+    """An episode in one map kind: its node path (start first) and instruction tokens."""
+
+    episode: Episode
+    kind: str
+    path: tuple[int, ...]
+    tokens: tuple[int, ...]
+
+    @property
+    def map_key(self) -> tuple[str, str]:
+        return (self.episode.scene_id, self.kind)
+
+
+def episode_samples(
+    episodes: Sequence[Episode],
+    kinds: Sequence[str],
+    max_tokens: int,
+    max_path_nodes: int | None = None,
+) -> tuple[list[PlannerSample], dict[str, int]]:
+    """Samples of the episodes for each kind, and counts of what was skipped or cut.
+
+    Skipped: "discarded_<kind>" (no node path in that map), "too_long_<kind>" (a node path of
+    more than `max_path_nodes` nodes, when given). Cut: "truncated_tokens" (instructions longer
+    than `max_tokens` tokens keep their first `max_tokens`).
+    """
+    samples, counts = [], Counter()
+    for ep in episodes:
+        tokens = tuple(ep.instruction_tokens)
+        while tokens and tokens[-1] == 0:
+            tokens = tokens[:-1]
+        if not tokens:
+            raise ValueError(f"episode {ep.episode_id}: instruction has no token")
+        if len(tokens) > max_tokens:
+            counts["truncated_tokens"] += 1
+            tokens = tokens[:max_tokens]
+        for kind in kinds:
+            path = ep.node_path(kind)
+            if path is None:
+                counts[f"discarded_{kind}"] += 1
+            elif max_path_nodes is not None and len(path) > max_path_nodes:
+                counts[f"too_long_{kind}"] += 1
+            else:
+                samples.append(PlannerSample(ep, kind, tuple(path), tokens))
+    return samples, dict(counts)
+
+
+class PlannerData:
+    """Samples with their maps: padded batches and node-to-goal geodesics (memoised)."""
+
+    def __init__(self, samples: Sequence[PlannerSample], maps: Mapping[tuple[str, str], MapTensors],
+                 grids: Mapping[str, NavGrid], skipped: Mapping[str, int] | None = None) -> None:
+        self.samples = list(samples)
+        self.maps = dict(maps)
+        self.grids = dict(grids)
+        self.skipped = dict(skipped or {})
+        for s in self.samples:
+            if s.map_key not in self.maps:
+                raise ValueError(f"PlannerData: episode {s.episode.episode_id} needs map "
+                                 f"{s.map_key}, which was not given")
+            n = self.maps[s.map_key].topo.num_nodes
+            if max(s.path) >= n:
+                raise ValueError(f"episode {s.episode.episode_id}: node path {list(s.path)} "
+                                 f"indexes past the {n} nodes of map {s.map_key}")
+        self._goal_dist: dict[int, dict[int, float]] = {}
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    @property
+    def feat_dim(self) -> int:
+        return next(iter(self.maps.values())).node_feat.shape[1]
+
+    def topo(self, row: int) -> TopoMap:
+        return self.maps[self.samples[row].map_key].topo
+
+    def collate(self, rows: Sequence[int]) -> TensorDict:
+        """Padded batch: MAP_* keys, INSTR_* keys, PLAN_TARGET (-1 padded), PLAN_START and
+        EPISODE_ID, batch size [len(rows)]."""
+        samples = [self.samples[int(r)] for r in rows]
+        if not samples:
+            raise ValueError("PlannerData.collate: no rows")
+        maps = [self.maps[s.map_key] for s in samples]
+
+        def pad(items: list[torch.Tensor], value: float) -> torch.Tensor:
+            return pad_sequence(items, batch_first=True, padding_value=value)
+
+        def ones(n: int) -> torch.Tensor:
+            return torch.ones(n, dtype=torch.bool)
+
+        tokens = [torch.tensor(s.tokens, dtype=torch.int64) for s in samples]
+        paths = [torch.tensor(s.path, dtype=torch.int64) for s in samples]
+        return TensorDict(
+            {
+                keys.MAP_NODE_FEAT: pad([m.node_feat for m in maps], 0.0),
+                keys.MAP_NODE_MASK: pad([ones(m.topo.num_nodes) for m in maps], False),
+                keys.MAP_EDGE_INDEX: pad([m.edge_index for m in maps], 0),
+                keys.MAP_EDGE_CAT: pad([m.edge_cat for m in maps], 0),
+                keys.MAP_EDGE_MASK: pad([ones(len(m.edge_cat)) for m in maps], False),
+                keys.INSTR_TOKENS: pad(tokens, 0),
+                keys.INSTR_MASK: pad([ones(len(t)) for t in tokens], False),
+                PLAN_TARGET: pad(paths, -1),
+                PLAN_START: torch.stack([p[0] for p in paths]),
+                keys.EPISODE_ID: torch.tensor([s.episode.episode_id for s in samples]),
+            },
+            batch_size=[len(samples)],
+        )
+
+    def batches(self, batch_size: int, rng: np.random.Generator | None = None
+                ) -> Iterator[tuple[np.ndarray, TensorDict]]:
+        """(rows, batch) pairs over all samples, shuffled by `rng` (in order without). A last
+        batch of a single sample joins the one before (BatchNorm needs two graphs)."""
+        if batch_size < 1:
+            raise ValueError(f"batch_size={batch_size}: expected >= 1")
+        order = rng.permutation(len(self)) if rng is not None else np.arange(len(self))
+        cuts = list(range(0, len(order), batch_size))
+        if len(cuts) > 1 and len(order) - cuts[-1] == 1:
+            cuts.pop()
+        for i, start in enumerate(cuts):
+            rows = order[start:cuts[i + 1] if i + 1 < len(cuts) else len(order)]
+            yield rows, self.collate(rows)
+
+    def goal_distance(self, row: int, nodes: Sequence[int]) -> np.ndarray:
+        """Geodesic metres from each of `nodes` (of sample `row`'s map) to the episode goal."""
+        sample = self.samples[row]
+        memo = self._goal_dist.setdefault(row, {})
+        topo, grid = self.topo(row), self.grids[sample.episode.scene_id]
+        goal = np.asarray(sample.episode.goal_position, dtype=np.float64)
+        for n in map(int, nodes):
+            if n not in memo:
+                memo[n] = grid.geodesic_distance(topo.positions[n], goal)
+        return np.array([memo[int(n)] for n in nodes], dtype=np.float64)
+
+
+def load_planner_data(
+    source: DatasetMaps,
+    split: str,
+    kinds: Sequence[str],
+    extractor: NodeFeatureExtractor,
+    cache_dir: str | os.PathLike[str],
+    max_tokens: int,
+    max_path_nodes: int | None = None,
+) -> PlannerData:
+    """The split's samples for `kinds`, with cached node features from `extractor`."""
+    missing = sorted(set(kinds) - set(source.kinds))
+    if missing:
+        raise ValueError(f"{source.root}: the dataset has no maps of kinds {missing} (it has "
+                         f"{list(source.kinds)})")
+    episodes = source.episodes(split)
+    if not episodes:
+        raise ValueError(f"{source.root}: split {split!r} has no episodes")
+    samples, skipped = episode_samples(episodes, kinds, max_tokens, max_path_nodes)
+    maps, grids = {}, {}
+    for scene in sorted({s.episode.scene_id for s in samples}):
+        topos = source.maps(scene)
+        grids[scene] = source.grid(scene)
+        for kind in kinds:
+            feat = map_features(topos[kind], source.map_file(scene, kind), extractor, cache_dir)
+            maps[(scene, kind)] = MapTensors.of(topos[kind], feat)
+    return PlannerData(samples, maps, grids, skipped)

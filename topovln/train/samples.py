@@ -1,0 +1,101 @@
+"""C_high training samples: collected plan-following frames -> (o_prev, o_curr, o_k, phi*, rho*).
+
+A frame's expert labels refer to subgoal ``k = ("expert", "subgoal")``, the subgoal the
+controller evaluated first in that step, so the sample is the triple it saw: plan panoramas
+``k - 1`` and ``k`` and the current observation. Frames whose plan is finished (``phi* = -1``)
+carry no label and are dropped.
+
+Panoramas are stored compactly: RGB as uint8 and depth as float16 already divided by the depth
+scale (what the encoder reads), about ``3 * H * W * 5`` bytes a sample (46 kB at 32 x 96,
+184 kB at 64 x 192). The buffer is a TorchRL ``ReplayBuffer`` over ``LazyMemmapStorage`` on disk;
+once it holds ``max_size`` samples, new ones overwrite the oldest (round-robin writer).
+
+Example:
+    >>> buffer = make_buffer(run_dir / "buffer", max_size=40_000, batch_size=64)
+    >>> buffer.extend(frames_to_samples(collector_batch, depth_scale=15.0, iteration=0))
+    >>> o_prev, o_curr, o_k, phi, rho = sample_inputs(buffer.sample())
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import LazyMemmapStorage, ReplayBuffer
+from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+
+from topovln import keys
+from topovln.envs.plan_follow import EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
+
+PANOS = ("o_prev", "o_curr", "o_k")
+
+
+def _compact(pano: torch.Tensor) -> TensorDict:
+    """Float [N, H, W, 4] (RGB / 255, scaled depth) -> uint8 RGB + float16 depth."""
+    return TensorDict(
+        rgb=(pano[..., :3] * 255.0).round().clamp(0, 255).to(torch.uint8),
+        depth=pano[..., 3:].to(torch.float16),
+        batch_size=pano.shape[:1],
+    )
+
+
+def frames_to_samples(
+    frames: TensorDictBase, depth_scale: float, iteration: int
+) -> TensorDict:
+    """Labelled training samples [M] from collector frames of any batch shape.
+
+    Keeps ``phi``, ``rho``, the three panoramas and, for diagnostics, the task kind, the house
+    seed, the subgoal index and the DAgger ``iteration`` that collected the frame.
+    """
+    flat = frames.reshape(-1)
+    flat = flat[flat.get(keys.EXPERT_PHI) >= 0]
+    n = flat.shape[0]
+    k = flat.get(EXPERT_SUBGOAL).long()
+    plan = flat.get(keys.PLAN_PANO)
+    rows = torch.arange(n)
+    curr = torch.cat(
+        [flat.get(keys.OBS_RGB).float() / 255.0, flat.get(keys.OBS_DEPTH).float() / depth_scale],
+        dim=-1,
+    )
+    return TensorDict(
+        o_prev=_compact(plan[rows, k - 1]),
+        o_curr=_compact(curr),
+        o_k=_compact(plan[rows, k]),
+        phi=flat.get(keys.EXPERT_PHI).long(),
+        rho=flat.get(keys.EXPERT_RHO).float(),
+        kind=flat.get(TASK_KIND).reshape(n).long(),
+        scene=flat.get(TASK_SCENE).reshape(n).long(),
+        subgoal=k,
+        iteration=torch.full((n,), iteration, dtype=torch.int64),
+        batch_size=[n],
+    )
+
+
+def sample_inputs(
+    batch: TensorDictBase,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(o_prev, o_curr, o_k) float [B, H, W, 4] as the encoder reads them, phi [B], rho [B]."""
+    panos = tuple(
+        torch.cat([batch[name, "rgb"].float() / 255.0, batch[name, "depth"].float()], dim=-1)
+        for name in PANOS
+    )
+    return (*panos, batch["phi"], batch["rho"])
+
+
+def make_buffer(path: str | Path, max_size: int, batch_size: int) -> ReplayBuffer:
+    """Replay buffer of samples on disk under ``path`` (its storage in ``path/storage``).
+
+    ``buffer.dumps(path)`` then only writes its metadata (the storage already lives there) and
+    ``buffer.loads(path)`` maps it back. Sampling draws without replacement, so
+    ``len(buffer) // batch_size`` draws are one epoch.
+    """
+    if max_size < 1 or batch_size < 1:
+        raise ValueError(f"make_buffer: max_size={max_size} and batch_size={batch_size} must be >= 1")
+    path = Path(path)
+    storage = LazyMemmapStorage(max_size, scratch_dir=path / "storage", existsok=True)
+    return ReplayBuffer(
+        storage=storage,
+        sampler=SamplerWithoutReplacement(drop_last=True),
+        batch_size=batch_size,
+    )
