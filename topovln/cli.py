@@ -34,7 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("topovln.bench.cli:add", "benchmarks printing JSON: topovln bench env|maps|..."),
     "render": ("topovln.commands.render:add", "house plan and RGB-D panoramas as PNG files"),
     "maps": ("topovln.commands.maps:add", "topological maps of a house: build | stats | show"),
-    "data": ("topovln.data.cli:add", "VLN-CE episode datasets: build | stats | show"),
+    "data": ("topovln.commands.data:add", "VLN-CE episode datasets: build | stats | show"),
 }
 
 RECIPES_DIR = Path("recipes")

@@ -69,6 +69,11 @@ JOB_MODULES: dict[str, str] = {
     "quickstart": "topovln.jobs.quickstart",
     "maps": "topovln.jobs.maps",
     "dataset": "topovln.jobs.dataset",
+    "planner_train": "topovln.jobs.planner",
+    "planner_eval": "topovln.jobs.planner",
+    "features_pretrain": "topovln.jobs.planner",
+    "controller_dagger": "topovln.jobs.controller",
+    "controller_eval": "topovln.jobs.controller",
 }
 
 _REGISTRY: dict[str, Job] = {}

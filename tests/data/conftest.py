@@ -27,8 +27,9 @@ def tiny_config(maps_cache: str | Path) -> DatasetConfig:
         test_paths=2,
         house=HouseConfig(min_area=40.0, max_area=60.0),
         min_geodesic=3.0,
-        maps=MapsConfig(exploration=ExplorationConfig(n_trajectories=2,
-                                                      waypoints_per_trajectory=4)),
+        maps=MapsConfig(
+            exploration=ExplorationConfig(n_trajectories=2, waypoints_per_trajectory=4)
+        ),
         sim=SimConfig(pano=PanoramaConfig(height=8, width=24)),
         maps_cache=str(maps_cache),
     )
@@ -59,10 +60,10 @@ def tiny(tmp_path_factory) -> tuple[DatasetConfig, Path, dict]:
 def tiny_maps(tiny) -> dict:
     """scene id -> {kind: TopoMap} of the tiny build (loaded from its map cache)."""
     from topovln.data.files import load_scene
+
     config, out, card = tiny
     store = config.map_store()
     scenes = {s for split in card["splits"].values() for s in split["scenes"]}
     maps = {s: store.get(load_scene(out, s), s, config.maps_seed) for s in sorted(scenes)}
     assert store.built == 0, "the build should have cached every map"
     return maps
-

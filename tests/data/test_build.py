@@ -3,7 +3,6 @@ determinism, node paths, ground truth, the commands and the job."""
 
 import gzip
 import json
-from dataclasses import replace
 
 import cv2
 import networkx as nx
@@ -41,7 +40,8 @@ def test_layout_and_card(tiny):
         s = card["splits"][split]
         assert s["paths"] == config.paths(split)
         assert s["instruction_words"]["mean"] == pytest.approx(
-            np.mean([len(e.instruction_text.split()) for e in eps[split]]), abs=1e-3)
+            np.mean([len(e.instruction_text.split()) for e in eps[split]]), abs=1e-3
+        )
         for kind in ("ag", "predefined"):
             discarded = sum(e.node_paths[kind] is None for e in eps[split])
             assert card["discard_rates"][kind][split] == pytest.approx(discarded / len(eps[split]))
@@ -95,8 +95,9 @@ def test_ids_trajectories_and_vocabulary(tiny):
     for e in flat:
         assert len(e.instruction_tokens) == config.max_tokens
         assert vocab.decode(e.instruction_tokens).split() == [
-            w if w in vocab.stoi else "<unk>" for w in vocab.decode(
-                vocab.encode(e.instruction_text)).split()]
+            w if w in vocab.stoi else "<unk>"
+            for w in vocab.decode(vocab.encode(e.instruction_text)).split()
+        ]
     assert all(UNK_INDEX not in e.instruction_tokens for e in eps["train"])
 
 
@@ -108,7 +109,7 @@ def test_ground_truth_replays_to_the_goal(tiny):
             grid = NavGrid.from_house(load_scene(out, e.scene_id))
             gt = truth[e.episode_id]
             state = AgentState(*e.start_position, e.start_heading)
-            for loc, action in zip(gt.locations, gt.actions):
+            for loc, action in zip(gt.locations, gt.actions, strict=True):
                 assert np.allclose(loc, state.position, atol=1e-4)
                 state, _ = step_agent(state, action, grid)
             assert np.linalg.norm(state.position - e.goal_position) <= e.goal_radius
@@ -124,13 +125,16 @@ def test_node_paths_are_map_paths(tiny, tiny_maps):
                 d_goal = np.linalg.norm(topo.positions - e.goal_position, axis=1)
                 g = topo.graph()
                 if nodes is None:  # too far, or the closest nodes along the path are apart
-                    assert (d_start.min() > 2.0 or d_goal.min() > 2.0
-                            or nx.number_connected_components(g) > 1)
+                    assert (
+                        d_start.min() > 2.0
+                        or d_goal.min() > 2.0
+                        or nx.number_connected_components(g) > 1
+                    )
                     continue
                 assert nodes[0] == np.argmin(d_start) and nodes[-1] == np.argmin(d_goal)
                 assert d_start.min() <= 2.0 and d_goal.min() <= 2.0
                 assert len(set(nodes)) == len(nodes)
-                assert all(g.has_edge(a, b) for a, b in zip(nodes[:-1], nodes[1:]))
+                assert all(g.has_edge(a, b) for a, b in zip(nodes[:-1], nodes[1:], strict=True))
 
 
 def test_same_seed_same_bytes_other_seed_other_episodes(tiny, tmp_path):
@@ -138,8 +142,9 @@ def test_same_seed_same_bytes_other_seed_other_episodes(tiny, tmp_path):
     again = build_dataset(config, tmp_path / "again", seed=3)
     assert again["timing"]["maps_built"] == 0  # maps came from the cache
     files = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
-    assert files == sorted(p.relative_to(tmp_path / "again")
-                           for p in (tmp_path / "again").rglob("*") if p.is_file())
+    assert files == sorted(
+        p.relative_to(tmp_path / "again") for p in (tmp_path / "again").rglob("*") if p.is_file()
+    )
     for rel in files:
         if rel.name != "card.json":
             assert (out / rel).read_bytes() == (tmp_path / "again" / rel).read_bytes(), rel
@@ -176,19 +181,17 @@ def test_dataset_job(tiny, tmp_path):
     from topovln.tracking import run_recipe
 
     config, _, card = tiny
-    recipe = Recipe(job="dataset", name="dataset-test",
-                    config=DatasetJobConfig(out=str(tmp_path / "data"), dataset=config),
-                    seed=3, tracking=TrackingConfig(backends=["csv"]),
-                    runs_dir=str(tmp_path / "runs"))
+    recipe = Recipe(
+        job="dataset",
+        name="dataset-test",
+        config=DatasetJobConfig(out=str(tmp_path / "data"), dataset=config),
+        seed=3,
+        tracking=TrackingConfig(backends=["csv"]),
+        runs_dir=str(tmp_path / "runs"),
+    )
     run_dir, summary = run_recipe(recipe)
     assert summary["data/episodes/train"] == card["episodes"]["train"]
     assert summary["data/grounding_pass_rate"] == card["grounding"]["pass_rate"]
     assert json.loads((run_dir / "card.json").read_text())["episodes"] == card["episodes"]
-    assert len(list((run_dir / "images").glob("data_episode_*.png"))) == len(SPLITS)
+    assert len(list((run_dir / "images").glob("data/episode_*.png"))) == len(SPLITS)
     assert (run_dir / "csv").is_dir()
-
-
-def test_config_change_moves_maps_to_a_new_cache_entry(tiny):
-    config, _, _ = tiny
-    other = replace(config, maps_seed=1)
-    assert other.map_store().root == config.map_store().root

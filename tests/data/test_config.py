@@ -17,8 +17,14 @@ def test_no_house_in_train_and_an_unseen_split(name):
 
 
 def test_disjoint_even_at_the_largest_split_sizes():
-    cfg = DatasetConfig(train_houses=9999, val_unseen_houses=9999, test_houses=9999,
-                        val_unseen_paths=1, test_paths=1, house_seed=7)
+    cfg = DatasetConfig(
+        train_houses=9999,
+        val_unseen_houses=9999,
+        test_houses=9999,
+        val_unseen_paths=1,
+        test_paths=1,
+        house_seed=7,
+    )
     seeds = [set(cfg.house_seeds(s)) for s in ("train", "val_unseen", "test")]
     assert sum(map(len, seeds)) == len(set.union(*seeds)) == 3 * 9999
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from topovln.data.episode import Episode, GroundTruth, episode_to_vlnce
+from topovln.data.episode import FORWARD, N_ACTIONS, STOP, Episode, GroundTruth, episode_to_vlnce
 from topovln.data.files import (
     episodes_file,
     ground_truth_file,
@@ -16,6 +16,7 @@ from topovln.data.files import (
     write_split,
 )
 from topovln.language.vocab import Vocab
+from topovln.sim.kinematics import Action
 from topovln.world.geometry import TURN_RAD
 
 VOCAB = Vocab.build(["Walk past the sofa and stop.", "Turn left into the kitchen."])
@@ -24,11 +25,17 @@ VOCAB = Vocab.build(["Walk past the sofa and stop.", "Turn left into the kitchen
 def episode(eid: int, heading_steps: int = 5, node_paths=None) -> Episode:
     text = "Walk past the sofa and turn left."
     return Episode(
-        episode_id=eid, trajectory_id=1, scene_id="house-0000",
-        start_position=(1.25, -2.5), start_heading=heading_steps * TURN_RAD,
-        goal_position=(4.0, 3.125), goal_radius=3.0, instruction_text=text,
+        episode_id=eid,
+        trajectory_id=1,
+        scene_id="house-0000",
+        start_position=(1.25, -2.5),
+        start_heading=heading_steps * TURN_RAD,
+        goal_position=(4.0, 3.125),
+        goal_radius=3.0,
+        instruction_text=text,
         instruction_tokens=tuple(VOCAB.encode(text, 12)),
-        reference_path=((1.25, -2.5), (2.0, 0.0), (4.0, 3.125)), geodesic_distance=6.5,
+        reference_path=((1.25, -2.5), (2.0, 0.0), (4.0, 3.125)),
+        geodesic_distance=6.5,
         node_paths={"ag": (3, 1, 2), "predefined": None} if node_paths is None else node_paths,
     )
 
@@ -56,8 +63,11 @@ def test_round_trip(written):
     assert "node_paths" not in doc["episodes"][1]["info"]  # none: a plain VLN-CE episode
     assert doc["instruction_vocab"]["PAD_INDEX"] == 0 and doc["instruction_vocab"]["UNK_INDEX"] == 1
     gt = json.loads(gzip.decompress(ground_truth_file(root, "val_seen").read_bytes()))
-    assert gt["7"] == {"locations": [[1.25, 0.0, 2.5], [1.25, 0.0, 2.5], [1.5, 0.0, 2.5]],
-                       "forward_steps": 1, "actions": [2, 1, 0]}
+    assert gt["7"] == {
+        "locations": [[1.25, 0.0, 2.5], [1.25, 0.0, 2.5], [1.5, 0.0, 2.5]],
+        "forward_steps": 1,
+        "actions": [2, 1, 0],
+    }
 
 
 def test_writes_are_reproducible(tmp_path, written):
@@ -79,6 +89,7 @@ def _del(keys):
         for k in keys[:-1]:
             d = d[k]
         del d[keys[-1]]
+
     return edit
 
 
@@ -88,6 +99,7 @@ def _set(keys, value):
         for k in keys[:-1]:
             d = d[k]
         d[keys[-1]] = value
+
     return edit
 
 
@@ -95,21 +107,33 @@ def _set(keys, value):
     "edit, field, message",
     [
         (_del(["scene_id"]), "scene_id", "missing field 'scene_id'"),
-        (_del(["instruction", "instruction_tokens"]), "instruction.instruction_tokens",
-         "missing field"),
+        (
+            _del(["instruction", "instruction_tokens"]),
+            "instruction.instruction_tokens",
+            "missing field",
+        ),
         (_del(["info", "geodesic_distance"]), "info.geodesic_distance", "missing field"),
         (_set(["start_position"], [1.0, 2.0]), "start_position", "expected a list of 3 numbers"),
         (_set(["start_position"], [1.0, "0", 2.0]), "start_position[1]", "a finite number"),
         (_set(["trajectory_id"], "1"), "trajectory_id", "expected an integer"),
-        (_set(["instruction", "instruction_text"], 5), "instruction.instruction_text",
-         "non-empty string"),
-        (_set(["instruction", "instruction_tokens"], [4, -1]),
-         "instruction.instruction_tokens[1]", "an integer >= 0"),
+        (
+            _set(["instruction", "instruction_text"], 5),
+            "instruction.instruction_text",
+            "non-empty string",
+        ),
+        (
+            _set(["instruction", "instruction_tokens"], [4, -1]),
+            "instruction.instruction_tokens[1]",
+            "an integer >= 0",
+        ),
         (_set(["goals"], []), "goals", "at least 1"),
         (_set(["goals"], [{"position": [0, 0, 0]}]), "goals[0].radius", "missing field"),
         (_set(["reference_path"], [[0, 0, 0]]), "reference_path", "at least 2"),
-        (_set(["start_rotation"], [0.0, 0.1, 0.0, 0.995]), "start_rotation",
-         "multiple of 15 degrees"),
+        (
+            _set(["start_rotation"], [0.0, 0.1, 0.0, 0.995]),
+            "start_rotation",
+            "multiple of 15 degrees",
+        ),
         (_set(["start_rotation"], [0.3, 0.0, 0.0, 0.954]), "start_rotation", "vertical axis"),
         (_set(["info", "node_paths"], {"ag": [1, 2.5]}), "info.node_paths.ag[1]", "integer"),
         (_set(["info"], []), "info", "an object"),
@@ -193,5 +217,18 @@ def test_malformed_ground_truth(written, edit, message):
 
 def test_vlnce_dict_of_episode_has_vlnce_keys():
     d = episode_to_vlnce(episode(1))
-    assert list(d) == ["episode_id", "trajectory_id", "scene_id", "start_position",
-                       "start_rotation", "info", "goals", "instruction", "reference_path"]
+    assert list(d) == [
+        "episode_id",
+        "trajectory_id",
+        "scene_id",
+        "start_position",
+        "start_rotation",
+        "info",
+        "goals",
+        "instruction",
+        "reference_path",
+    ]
+
+
+def test_action_ids_are_the_simulator_s():
+    assert (STOP, FORWARD, N_ACTIONS) == (Action.STOP, Action.FORWARD, len(Action))

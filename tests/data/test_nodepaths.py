@@ -14,8 +14,14 @@ def topo(positions, edges) -> TopoMap:
         g.add_node(i, pos=tuple(p))
     g.add_edges_from(edges)
     n = len(positions)
-    return TopoMap.from_graph("ag", "test", g, np.full(n, -1), np.zeros((n, 2, 24, 3), np.uint8),
-                              np.zeros((n, 2, 24, 1), np.float32))
+    return TopoMap.from_graph(
+        "ag",
+        "test",
+        g,
+        np.full(n, -1),
+        np.zeros((n, 2, 24, 3), np.uint8),
+        np.zeros((n, 2, 24, 1), np.float32),
+    )
 
 
 def matcher(t: TopoMap) -> NodePathMatcher:
@@ -29,7 +35,8 @@ CORRIDOR_EDGES = [(0, 1), (1, 2), (2, 3), (0, 4), (4, 2)]
 
 def test_straight_path_visits_each_node_in_order():
     nodes, reason = matcher(topo(CORRIDOR, CORRIDOR_EDGES)).match(
-        np.array([[0.1, 0.1], [5.9, -0.1]]), max_snap=2.0, step=0.1)
+        np.array([[0.1, 0.1], [5.9, -0.1]]), max_snap=2.0, step=0.1
+    )
     assert reason is None and nodes == (0, 1, 2, 3)
 
 
@@ -40,7 +47,7 @@ def test_jump_between_non_adjacent_nodes_is_bridged_by_the_graph():
     nodes, reason = matcher(t).match(np.array([[0.0, 0.0], [6.0, 0.0]]), 2.0, 0.1)
     assert reason is None and nodes == (0, 4, 2, 3)
     g = t.graph()
-    assert all(g.has_edge(a, b) for a, b in zip(nodes[:-1], nodes[1:]))
+    assert all(g.has_edge(a, b) for a, b in zip(nodes[:-1], nodes[1:], strict=True))
 
 
 def test_oscillation_between_two_nodes_is_erased():
@@ -59,20 +66,19 @@ def test_oscillation_between_two_nodes_is_erased():
     ],
 )
 def test_far_start_or_goal_discards(path, reason):
-    assert matcher(topo(CORRIDOR, CORRIDOR_EDGES)).match(np.array(path), 2.0, 0.1) == (None,
-                                                                                         reason)
+    assert matcher(topo(CORRIDOR, CORRIDOR_EDGES)).match(np.array(path), 2.0, 0.1) == (None, reason)
 
 
 def test_within_two_metres_is_kept():
     nodes, reason = matcher(topo(CORRIDOR, CORRIDOR_EDGES)).match(
-        np.array([[-1.99, 0.0], [6.0, 0.0]]), 2.0, 0.1)
+        np.array([[-1.99, 0.0], [6.0, 0.0]]), 2.0, 0.1
+    )
     assert reason is None and nodes[0] == 0
 
 
 def test_disconnected_map_discards():
     t = topo(CORRIDOR, [(0, 1), (2, 3), (0, 4)])
-    assert matcher(t).match(np.array([[0.0, 0.0], [6.0, 0.0]]), 2.0, 0.1) == (None,
-                                                                              "disconnected")
+    assert matcher(t).match(np.array([[0.0, 0.0], [6.0, 0.0]]), 2.0, 0.1) == (None, "disconnected")
 
 
 def test_erase_loops():

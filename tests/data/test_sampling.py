@@ -26,8 +26,9 @@ def test_resample_path_keeps_ends_and_equal_steps():
     assert np.array_equal(pts[0], path[0]) and np.array_equal(pts[-1], path[-1])
     assert len(pts) == 10  # 4.3 m in 9 steps of 0.478 m (chords at the corner are shorter)
     assert steps.max() <= 0.5 + 1e-9
-    assert np.array_equal(resample_path(np.array([[1.0, 1.0], [1.2, 1.0]]), 0.5),
-                          [[1.0, 1.0], [1.2, 1.0]])
+    assert np.array_equal(
+        resample_path(np.array([[1.0, 1.0], [1.2, 1.0]]), 0.5), [[1.0, 1.0], [1.2, 1.0]]
+    )
 
 
 def test_paths_follow_r2r_rules(sampled):
@@ -37,7 +38,8 @@ def test_paths_follow_r2r_rules(sampled):
         rooms = house.room_at(*p.start), house.room_at(*p.goal)
         assert None not in rooms and rooms[0].id != rooms[1].id
         assert cfg.min_geodesic <= p.geodesic <= cfg.max_geodesic
-        assert p.geodesic == pytest.approx(grid.geodesic_distance(p.start, p.goal), rel=0.02)
+        both = grid.geodesic_distance(p.start, p.goal), grid.geodesic_distance(p.goal, p.start)
+        assert p.geodesic == round(min(both), 4)
         assert np.array_equal(p.reference[0], p.start) and np.array_equal(p.reference[-1], p.goal)
         steps = np.linalg.norm(np.diff(p.reference, axis=0), axis=1)
         assert steps.max() <= cfg.reference_step + 1e-3 and steps.mean() > 0.35
@@ -51,7 +53,7 @@ def test_ground_truth_replays_and_reaches_the_goal(sampled):
         gt = p.ground_truth
         assert gt.actions[-1] == Action.STOP and Action.STOP not in gt.actions[:-1]
         state = AgentState.from_steps(*p.start, p.heading_steps)
-        for loc, action in zip(gt.locations, gt.actions):
+        for loc, action in zip(gt.locations, gt.actions, strict=True):
             assert np.allclose(loc, state.position, atol=1e-4)
             state, _ = step_agent(state, action, grid)
         assert np.linalg.norm(state.position - p.goal) <= 0.3 + 1e-6  # the expert's stop radius

@@ -63,7 +63,11 @@ def test_navgrid_overlay_shades_only_blocked_cells_inside_rooms(house):
     near_walls = [
         xy
         for r in house.rooms
-        for xy in ((r.x0 + 0.1, r.center[1]), (r.center[0], r.y1 - 0.1))
+        # Off the centre lines, where room labels are drawn.
+        for xy in (
+            (r.x0 + 0.1, r.y0 + 0.3 * (r.y1 - r.y0)),
+            (r.x0 + 0.3 * (r.x1 - r.x0), r.y1 - 0.1),
+        )
         if clear(*xy)
     ]
     assert near_walls

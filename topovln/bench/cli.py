@@ -11,6 +11,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "env": ("topovln.bench.env:bench_env", "renderer vs NavEnv vs ParallelEnv(2) throughput"),
     "maps": ("topovln.bench.maps:bench_maps", "time to build one house's maps, by phase"),
     "expert": ("topovln.bench.expert:bench_expert", "expert follower: success and speed"),
+    "planner": ("topovln.bench.planner:bench_planner", "planner train samples/s, decoding ms"),
 }
 
 

@@ -6,7 +6,9 @@ import argparse
 
 
 def add(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scene-seed", type=int, required=True, help="house seed (>= 0)")
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--scene-seed", type=int, help="house seed (>= 0)")
+    which.add_argument("--house", help="a house JSON file (as written by save_house)")
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--points", type=int, default=3, help="panoramas to render (default 3)")
     parser.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="panorama size")
@@ -17,13 +19,16 @@ def add(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from topovln.sim import PanoramaConfig, SimConfig
     from topovln.viz.pictures import render_pictures
-    from topovln.world import generate_house
+    from topovln.world import generate_house, load_house
 
-    if args.scene_seed < 0:
-        raise ValueError(f"--scene-seed {args.scene_seed}: seeds are >= 0")
     if args.points < 1:
         raise ValueError(f"--points {args.points}: render at least one panorama")
-    house = generate_house(args.scene_seed)
+    if args.house is not None:
+        house = load_house(args.house)
+    elif args.scene_seed < 0:
+        raise ValueError(f"--scene-seed {args.scene_seed}: seeds are >= 0")
+    else:
+        house = generate_house(args.scene_seed)
     paths = render_pictures(
         house, args.out, args.points, args.seed, SimConfig(pano=PanoramaConfig.preset(args.preset))
     )

@@ -8,7 +8,8 @@
 
 Modules: config (DatasetConfig), vlnce (frame conversion), episode (records and their VLN-CE
 dictionaries), files (the folder layout, strict readers), sampling (R2R-style paths, expert
-ground truth), nodepaths (paths in topological maps), card (statistics), build, cli.
+ground truth), nodepaths (paths in topological maps), card (statistics), build. The commands
+(`topovln data ...`) and the episode drawing are in topovln.commands.data.
 Names are imported on first use, so reading episodes does not load the map builder.
 """
 

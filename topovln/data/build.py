@@ -11,7 +11,7 @@ is written. Random streams are seeded by (build seed, split, house seed), so a h
 do not depend on the other houses, and the same seed gives the same bytes.
 
 Example:
-    >>> card = build_dataset(DatasetConfig.preset("cpu"), "data/topovln-cpu", seed=0)  # doctest: +SKIP
+    >>> card = build_dataset(DatasetConfig.preset("cpu"), "data/cpu", seed=0)  # doctest: +SKIP
     >>> card["episodes"]  # doctest: +SKIP
     {'train': 252, 'val_seen': 72, 'val_unseen': 84, 'test': 84}
 """
@@ -51,8 +51,6 @@ ROOM_STEP = 0.1  # metres between the path points whose rooms are counted
 class _Path:
     """A sampled path with its instructions and node paths, before ids are given."""
 
-    split: str
-    scene_id: str
     sampled: SampledPath
     instructions: list[Instruction]
     failures: list[list[str]]
@@ -62,13 +60,16 @@ class _Path:
 def _houses(config: DatasetConfig) -> list[tuple[int, tuple[str, ...]]]:
     """(house seed, the splits drawn in it) in build order."""
     train = [(s, ("train", "val_seen")) for s in config.house_seeds("train")]
-    return train + [(s, (split,)) for split in ("val_unseen", "test")
-                    for s in config.house_seeds(split)]
+    return train + [
+        (s, (split,)) for split in ("val_unseen", "test") for s in config.house_seeds(split)
+    ]
 
 
 def _rooms_visited(house: House, path: np.ndarray) -> int:
-    ids = {getattr(house.room_at(float(x), float(y)), "id", None)
-           for x, y in resample_path(path, ROOM_STEP)}
+    ids = {
+        getattr(house.room_at(float(x), float(y)), "id", None)
+        for x, y in resample_path(path, ROOM_STEP)
+    }
     return len(ids - {None})
 
 
@@ -78,8 +79,10 @@ def _prepare(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out}: exists and is not a folder")
     if out.exists() and any(out.iterdir()) and not card_file(out).is_file():
-        raise ValueError(f"{out}: folder is not empty and holds no card.json; refusing to build "
-                         "a dataset into it (give a new or empty folder)")
+        raise ValueError(
+            f"{out}: folder is not empty and holds no card.json; refusing to build "
+            "a dataset into it (give a new or empty folder)"
+        )
     for old in (out / "scenes").glob("*.json"):
         old.unlink()
 
@@ -101,21 +104,31 @@ class _HouseBuilder:
         for _ in range(n):
             p = self.sampler.sample(path_rng)
             instructions = generate_instructions(
-                self.house, p.reference, text_rng, cfg.instructions_per_path, cfg.instructions,
-                start_heading=heading_from_steps(p.heading_steps))
+                self.house,
+                p.reference,
+                text_rng,
+                cfg.instructions_per_path,
+                cfg.instructions,
+                start_heading=heading_from_steps(p.heading_steps),
+            )
             failures = [check_instruction(self.house, p.reference, ins) for ins in instructions]
             node_paths, reasons = {}, {}
             for kind, matcher in self.matchers.items():
-                node_paths[kind], reason = matcher.match(p.reference, cfg.node_max_snap,
-                                                         cfg.node_step)
+                node_paths[kind], reason = matcher.match(
+                    p.reference, cfg.node_max_snap, cfg.node_step
+                )
                 if reason is not None:
                     reasons[kind] = reason
             record = PathRecord(
-                scene_id=self.scene_id, length=round(path_length(p.reference), 4),
-                geodesic=p.geodesic, rooms=_rooms_visited(self.house, p.reference),
-                actions=len(p.ground_truth.actions), node_paths=node_paths,
-                discard_reasons=reasons)
-            out.append(_Path(split, self.scene_id, p, instructions, failures, record))
+                scene_id=self.scene_id,
+                length=round(path_length(p.reference), 4),
+                geodesic=p.geodesic,
+                rooms=_rooms_visited(self.house, p.reference),
+                actions=len(p.ground_truth.actions),
+                node_paths=node_paths,
+                discard_reasons=reasons,
+            )
+            out.append(_Path(p, instructions, failures, record))
         return out
 
 
@@ -163,23 +176,28 @@ def build_dataset(
             s = p.sampled
             for ins, failures in zip(p.instructions, p.failures, strict=True):
                 episode_id += 1
-                episodes.append(Episode(
-                    episode_id=episode_id,
-                    trajectory_id=trajectory_id,
-                    scene_id=p.scene_id,
-                    start_position=tuple(s.start.tolist()),
-                    start_heading=heading_from_steps(s.heading_steps),
-                    goal_position=tuple(s.goal.tolist()),
-                    goal_radius=config.goal_radius,
-                    instruction_text=ins.text,
-                    instruction_tokens=tuple(vocab.encode(ins.text, config.max_tokens)),
-                    reference_path=tuple(tuple(q) for q in s.reference.tolist()),
-                    geodesic_distance=s.geodesic,
-                    node_paths=dict(p.record.node_paths),
-                ))
+                episodes.append(
+                    Episode(
+                        episode_id=episode_id,
+                        trajectory_id=trajectory_id,
+                        scene_id=p.record.scene_id,
+                        start_position=tuple(s.start.tolist()),
+                        start_heading=heading_from_steps(s.heading_steps),
+                        goal_position=tuple(s.goal.tolist()),
+                        goal_radius=config.goal_radius,
+                        instruction_text=ins.text,
+                        instruction_tokens=tuple(vocab.encode(ins.text, config.max_tokens)),
+                        reference_path=tuple(tuple(q) for q in s.reference.tolist()),
+                        geodesic_distance=s.geodesic,
+                        node_paths=dict(p.record.node_paths),
+                    )
+                )
                 truth[episode_id] = s.ground_truth
-                p.record.episodes.append(EpisodeRecord(
-                    episode_id, len(ins.text.split()), len(tokenize(ins.text)), failures))
+                p.record.episodes.append(
+                    EpisodeRecord(
+                        episode_id, len(ins.text.split()), len(tokenize(ins.text)), failures
+                    )
+                )
         write_split(out, split, episodes, truth, vocab)
         records[split] = [p.record for p in drawn[split]]
 
@@ -187,7 +205,7 @@ def build_dataset(
     plain.pop("maps_cache")  # where maps are cached does not change the dataset
     extra = {
         "format": "VLN-CE episodes (y-up positions, xyzw quaternions); node paths in "
-                  "info.node_paths; see topovln.data",
+        "info.node_paths; see topovln.data",
         "seed": seed,
         "config": plain,
     }

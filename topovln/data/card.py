@@ -53,9 +53,17 @@ def distribution(values: Sequence[float]) -> dict[str, float]:
         return {"n": 0}
     v = np.asarray(values, dtype=np.float64)
     p10, p50, p90 = np.percentile(v, [10, 50, 90])
-    return {k: round(float(x), 3) for k, x in
-            (("mean", v.mean()), ("p10", p10), ("p50", p50), ("p90", p90), ("min", v.min()),
-             ("max", v.max()))} | {"n": int(len(v))}
+    return {
+        k: round(float(x), 3)
+        for k, x in (
+            ("mean", v.mean()),
+            ("p10", p10),
+            ("p50", p50),
+            ("p90", p90),
+            ("min", v.min()),
+            ("max", v.max()),
+        )
+    } | {"n": int(len(v))}
 
 
 def _rate(part: int, whole: int) -> float | None:
@@ -88,8 +96,11 @@ def split_card(paths: Sequence[PathRecord], kinds: Sequence[str], max_tokens: in
         "rooms_per_path": distribution([p.rooms for p in paths]),
         "expert_actions": distribution([p.actions for p in paths]),
         "maps": maps,
-        "grounding": {"checked": len(episodes), "passed": passed,
-                      "pass_rate": _rate(passed, len(episodes))},
+        "grounding": {
+            "checked": len(episodes),
+            "passed": passed,
+            "pass_rate": _rate(passed, len(episodes)),
+        },
     }
 
 
@@ -103,8 +114,9 @@ def dataset_card(
     """The card of a build; ``extra`` (seed, config, timing, ...) is merged in at the top."""
     per_split = {s: split_card(p, kinds, max_tokens) for s, p in splits.items()}
     episodes = [e for paths in splits.values() for p in paths for e in p.episodes]
-    failures = [{"episode_id": e.episode_id, "failure": f}
-                for e in episodes for f in e.grounding_failures]
+    failures = [
+        {"episode_id": e.episode_id, "failure": f} for e in episodes for f in e.grounding_failures
+    ]
     passed = sum(not e.grounding_failures for e in episodes)
     return {
         **extra,
@@ -112,8 +124,9 @@ def dataset_card(
         "vocab_size": vocab_size,
         "instruction_words": distribution([e.words for e in episodes]),
         "r2r_mean_instruction_words": R2R_MEAN_WORDS,
-        "discard_rates": {k: {s: c["maps"][k]["discard_rate"] for s, c in per_split.items()}
-                          for k in kinds},
+        "discard_rates": {
+            k: {s: c["maps"][k]["discard_rate"] for s, c in per_split.items()} for k in kinds
+        },
         "grounding": {
             "checked": len(episodes),
             "passed": passed,

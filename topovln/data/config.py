@@ -155,12 +155,19 @@ class DatasetConfig:
 
     def map_store(self) -> MapStore:
         """The map store holding the maps that this dataset's node paths index."""
-        return MapStore(self.maps_cache, self.maps, self.sim, grid_cell=self.house.nav_cell,
-                        agent_radius=self.house.agent_radius)
+        return MapStore(
+            self.maps_cache,
+            self.maps,
+            self.sim,
+            grid_cell=self.house.nav_cell,
+            agent_radius=self.house.agent_radius,
+        )
 
     def houses(self, split: str) -> int:
         """Number of houses of ``split``."""
-        return self.train_houses if split == "val_seen" else getattr(self, f"{_check(split)}_houses")
+        if split == "val_seen":
+            return self.train_houses
+        return getattr(self, f"{_check(split)}_houses")
 
     def paths(self, split: str) -> int:
         """Number of reference paths of ``split``."""

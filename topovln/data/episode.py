@@ -25,9 +25,10 @@ from typing import Any
 import numpy as np
 
 from topovln.data.vlnce import quaternion_to_yaw, vlnce_to_world, world_to_vlnce, yaw_to_quaternion
-from topovln.sim.kinematics import Action
 from topovln.world.geometry import N_SECTORS, TURN_RAD
 
+# VLN-CE action ids, as topovln.sim.kinematics.Action (not imported: topovln.sim loads SAPIEN).
+STOP, FORWARD, N_ACTIONS = 0, 1, 4
 # A stored start rotation may differ from a multiple of 15 degrees by this much (radians).
 HEADING_TOL = 1e-4
 
@@ -73,8 +74,10 @@ class Episode:
     def node_path(self, kind: str) -> tuple[int, ...] | None:
         """Node indices of the path in the ``kind`` map; None where discarded for that map."""
         if kind not in self.node_paths:
-            raise KeyError(f"episode {self.episode_id} has no node path for map {kind!r} "
-                           f"(it has {sorted(self.node_paths)})")
+            raise KeyError(
+                f"episode {self.episode_id} has no node path for map {kind!r} "
+                f"(it has {sorted(self.node_paths)})"
+            )
         return self.node_paths[kind]
 
 
@@ -88,7 +91,7 @@ class GroundTruth:
 
     @property
     def forward_steps(self) -> int:
-        return sum(a == Action.FORWARD for a in self.actions)
+        return sum(a == FORWARD for a in self.actions)
 
 
 def heading_from_steps(steps: int) -> float:
@@ -201,14 +204,19 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
         raise f.fail("start_rotation", rotation, f"a heading ({e})") from None
     steps = round(yaw / TURN_RAD)
     if abs(yaw - steps * TURN_RAD) > HEADING_TOL:
-        raise f.fail("start_rotation", rotation,
-                     f"a heading that is a multiple of 15 degrees (got {math.degrees(yaw):.4f})")
+        raise f.fail(
+            "start_rotation",
+            rotation,
+            f"a heading that is a multiple of 15 degrees (got {math.degrees(yaw):.4f})",
+        )
     goals = f.items(f.get(d, "goals", "goals"), "goals", 1)
     if len(goals) != 1:
         raise f.fail("goals", goals, "a list of exactly one goal")
     instruction = f.get(d, "instruction", "instruction")
-    tokens = f.items(f.get(instruction, "instruction_tokens", "instruction.instruction_tokens"),
-                    "instruction.instruction_tokens")
+    tokens = f.items(
+        f.get(instruction, "instruction_tokens", "instruction.instruction_tokens"),
+        "instruction.instruction_tokens",
+    )
     info = f.get(d, "info", "info")
     node_paths: dict[str, tuple[int, ...] | None] = {}
     if isinstance(info, dict) and "node_paths" in info:
@@ -217,27 +225,36 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
             raise f.fail("info.node_paths", raw, "an object of map kind -> node list or null")
         for kind, nodes in raw.items():
             p = f"info.node_paths.{kind}"
-            node_paths[kind] = None if nodes is None else tuple(
-                f.integer(n, f"{p}[{i}]", 0) for i, n in enumerate(f.items(nodes, p, 1)))
+            node_paths[kind] = (
+                None
+                if nodes is None
+                else tuple(f.integer(n, f"{p}[{i}]", 0) for i, n in enumerate(f.items(nodes, p, 1)))
+            )
     return Episode(
         episode_id=f.integer(f.get(d, "episode_id", "episode_id"), "episode_id"),
         trajectory_id=f.integer(f.get(d, "trajectory_id", "trajectory_id"), "trajectory_id"),
         scene_id=f.text(f.get(d, "scene_id", "scene_id"), "scene_id"),
-        start_position=f.position(f.get(d, "start_position", "start_position"),
-                                  "start_position"),
+        start_position=f.position(f.get(d, "start_position", "start_position"), "start_position"),
         start_heading=heading_from_steps(steps),
-        goal_position=f.position(f.get(goals[0], "position", "goals[0].position"),
-                                 "goals[0].position"),
-        goal_radius=f.number(f.get(goals[0], "radius", "goals[0].radius"), "goals[0].radius",
-                             positive=True),
+        goal_position=f.position(
+            f.get(goals[0], "position", "goals[0].position"), "goals[0].position"
+        ),
+        goal_radius=f.number(
+            f.get(goals[0], "radius", "goals[0].radius"), "goals[0].radius", positive=True
+        ),
         instruction_text=f.text(
             f.get(instruction, "instruction_text", "instruction.instruction_text"),
-            "instruction.instruction_text"),
+            "instruction.instruction_text",
+        ),
         instruction_tokens=tuple(
-            f.integer(t, f"instruction.instruction_tokens[{i}]", 0) for i, t in enumerate(tokens)),
+            f.integer(t, f"instruction.instruction_tokens[{i}]", 0) for i, t in enumerate(tokens)
+        ),
         reference_path=f.path(f.get(d, "reference_path", "reference_path"), "reference_path", 2),
-        geodesic_distance=f.number(f.get(info, "geodesic_distance", "info.geodesic_distance"),
-                                   "info.geodesic_distance", positive=True),
+        geodesic_distance=f.number(
+            f.get(info, "geodesic_distance", "info.geodesic_distance"),
+            "info.geodesic_distance",
+            positive=True,
+        ),
         node_paths=node_paths,
     )
 
@@ -249,9 +266,9 @@ def ground_truth_from_vlnce(d: Any, source: str, key: str) -> GroundTruth:
     raw = f.items(f.get(d, "actions", "actions"), "actions", 1)
     actions = tuple(f.integer(a, f"actions[{i}]", 0) for i, a in enumerate(raw))
     for i, a in enumerate(actions):
-        if a > max(Action):
-            raise f.fail(f"actions[{i}]", a, f"an action 0..{int(max(Action))}")
-    if actions[-1] != Action.STOP or Action.STOP in actions[:-1]:
+        if a >= N_ACTIONS:
+            raise f.fail(f"actions[{i}]", a, f"an action 0..{N_ACTIONS - 1}")
+    if actions[-1] != STOP or STOP in actions[:-1]:
         raise f.fail("actions", raw, "actions ending with STOP (0), and STOP only there")
     if len(locations) != len(actions):
         raise f.fail("locations", f"{len(locations)} locations", f"{len(actions)} (one per action)")

@@ -100,13 +100,14 @@ def write_split(
         raise ValueError(f"split {split}: no ground truth for episodes {missing[:5]}")
     write_gzip_json(
         episodes_file(root, split),
-        {"episodes": [episode_to_vlnce(ep) for ep in episodes],
-         "instruction_vocab": vocab.to_vlnce_dict()},
+        {
+            "episodes": [episode_to_vlnce(ep) for ep in episodes],
+            "instruction_vocab": vocab.to_vlnce_dict(),
+        },
     )
     write_gzip_json(
         ground_truth_file(root, split),
-        {str(ep.episode_id): ground_truth_to_vlnce(ground_truth[ep.episode_id])
-         for ep in episodes},
+        {str(ep.episode_id): ground_truth_to_vlnce(ground_truth[ep.episode_id]) for ep in episodes},
     )
 
 
@@ -120,8 +121,9 @@ def _episodes_document(root: PathLike, split: str) -> tuple[Path, dict[str, Any]
         if key not in doc:
             raise ValueError(f"{path}: missing field {key!r}")
         if not isinstance(doc[key], kind):
-            raise ValueError(f"{path}: field {key!r} is {type(doc[key]).__name__}, expected "
-                             f"{kind.__name__}")
+            raise ValueError(
+                f"{path}: field {key!r} is {type(doc[key]).__name__}, expected {kind.__name__}"
+            )
     return path, doc
 
 
@@ -132,8 +134,10 @@ def load_split(root: PathLike, split: str) -> list[Episode]:
     seen: dict[int, int] = {}
     for i, ep in enumerate(episodes):
         if ep.episode_id in seen:
-            raise ValueError(f"{path}: episode {ep.episode_id} (index {i}): field 'episode_id' "
-                             f"repeats the id of index {seen[ep.episode_id]}")
+            raise ValueError(
+                f"{path}: episode {ep.episode_id} (index {i}): field 'episode_id' "
+                f"repeats the id of index {seen[ep.episode_id]}"
+            )
         seen[ep.episode_id] = i
     return episodes
 
@@ -150,8 +154,9 @@ def load_ground_truth(root: PathLike, split: str) -> dict[int, GroundTruth]:
     path = ground_truth_file(root, split)
     doc = read_gzip_json(path)
     if not isinstance(doc, dict):
-        raise ValueError(f"{path}: expected an object of episode id -> ground truth, got "
-                         f"{type(doc).__name__}")
+        raise ValueError(
+            f"{path}: expected an object of episode id -> ground truth, got {type(doc).__name__}"
+        )
     out = {}
     for key, entry in doc.items():
         if not key.isdigit():

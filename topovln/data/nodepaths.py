@@ -32,9 +32,9 @@ def erase_loops(nodes: list[int]) -> list[int]:
     index: dict[int, int] = {}
     for n in nodes:
         if n in index:
-            for m in out[index[n] + 1:]:
+            for m in out[index[n] + 1 :]:
                 del index[m]
-            del out[index[n] + 1:]
+            del out[index[n] + 1 :]
         else:
             index[n] = len(out)
             out.append(n)
@@ -56,8 +56,9 @@ class NodePathMatcher:
         idx = np.argmin(d, axis=1)
         return idx, d[np.arange(len(points)), idx]
 
-    def match(self, path: np.ndarray, max_snap: float, step: float
-              ) -> tuple[tuple[int, ...] | None, str | None]:
+    def match(
+        self, path: np.ndarray, max_snap: float, step: float
+    ) -> tuple[tuple[int, ...] | None, str | None]:
         """(node path, None), or (None, reason) with reason in ``DISCARD_REASONS``."""
         points = resample_path(path, step)
         nodes, dist = self.closest(points)

@@ -67,8 +67,7 @@ class SampledPath:
 class PathSampler:
     """Draws episode paths in one house."""
 
-    def __init__(self, house: House, grid: NavGrid, planner: ExpertPlanner,
-                 config: DatasetConfig):
+    def __init__(self, house: House, grid: NavGrid, planner: ExpertPlanner, config: DatasetConfig):
         self.house, self.grid, self.planner, self.config = house, grid, planner, config
         self.follower = ExpertFollower(planner)
 
@@ -86,8 +85,11 @@ class PathSampler:
             if start_room is None or not grid.is_navigable(start):
                 continue
             field = grid.distance_field(start)
-            cells = np.argwhere(np.isfinite(field) & (field >= cfg.min_geodesic)
-                                & (field <= cfg.max_geodesic * FIELD_SLACK))
+            cells = np.argwhere(
+                np.isfinite(field)
+                & (field >= cfg.min_geodesic)
+                & (field <= cfg.max_geodesic * FIELD_SLACK)
+            )
             if not len(cells):
                 continue
             picks = cells[rng.integers(len(cells), size=GOAL_CANDIDATES)]
@@ -96,8 +98,12 @@ class PathSampler:
                 goal_room = self._room(goal)
                 if goal_room is None or goal_room == start_room or not grid.is_navigable(goal):
                     continue
-                # From the goal to the start: reuses the distance field of the start.
+                # From the goal to the start first: that reuses the start's distance field.
                 geodesic = grid.geodesic_distance(goal, start)
+                if not cfg.min_geodesic <= geodesic <= cfg.max_geodesic * FIELD_SLACK:
+                    continue
+                # Both directions' paths bound the true geodesic from above: keep the shorter.
+                geodesic = min(geodesic, grid.geodesic_distance(start, goal))
                 if not cfg.min_geodesic <= geodesic <= cfg.max_geodesic:
                     continue
                 heading_steps = int(rng.integers(N_SECTORS))
@@ -119,8 +125,9 @@ class PathSampler:
             f"{cfg.max_geodesic} m); lower min_geodesic or use larger houses"
         )
 
-    def expert_run(self, start: np.ndarray, heading_steps: int, goal: np.ndarray
-                   ) -> GroundTruth | None:
+    def expert_run(
+        self, start: np.ndarray, heading_steps: int, goal: np.ndarray
+    ) -> GroundTruth | None:
         """The expert follower's actions from the start pose until it stops, and where each is
         taken; None when it does not stop within ``goal_radius`` of the goal in
         ``max_expert_steps`` actions."""
@@ -133,8 +140,14 @@ class PathSampler:
             actions.append(int(action))
             if action == Action.STOP:
                 break
-            state, _ = step_agent(state, action, self.grid, forward=sim.forward_m,
-                                  turn_deg=sim.turn_deg, sliding=sim.sliding)
+            state, _ = step_agent(
+                state,
+                action,
+                self.grid,
+                forward=sim.forward_m,
+                turn_deg=sim.turn_deg,
+                sliding=sim.sliding,
+            )
         else:
             return None
         if np.linalg.norm(state.position - goal) > self.config.goal_radius:

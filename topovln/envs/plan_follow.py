@@ -25,6 +25,8 @@ Privileged entries (never a policy input):
   (k == length): such frames have no label.
 - ``("expert", "action")``: the expert follower's action towards the first plan node from k on
   that the agent has not reached yet (been within ``reach_radius`` of); STOP at the final node.
+- ``("expert", "k")``: privileged localisation, the first plan node (from 1) not reached yet
+  (length once all are): what k would be if the controller localised perfectly.
 - ``("task", ...)``: kind (index into ``TASKS``), scene (house seed), id (episode counter of this
   env), plan node positions and map node ids.
 - ``("metrics", ...)``: running episode metrics (float32 scalars): success (the agent stopped
@@ -69,6 +71,7 @@ TASKS = ("pointgoal", "ag", "predefined")
 
 # Keys of this env beyond topovln.keys (privileged: experts, metrics and evaluation only).
 EXPERT_SUBGOAL = ("expert", "subgoal")  # int64 []: plan index the expert labels refer to
+EXPERT_K = ("expert", "k")  # int64 [1]: privileged localisation, the first node not reached yet
 TASK_KIND = ("task", "kind")  # int64 [1]: index into TASKS
 TASK_SCENE = ("task", "scene")  # int64 [1]: house seed
 TASK_ID = ("task", "id")  # int64 [1]: episode counter of this env (0 at the first reset)
@@ -259,6 +262,7 @@ class PlanFollowEnv(NavEnv):
                 rho=scalar(),
                 action=scalar(torch.int64),
                 subgoal=scalar(torch.int64),
+                k=int1(),
             ),
             "task": Composite(
                 kind=int1(),
@@ -411,6 +415,7 @@ class PlanFollowEnv(NavEnv):
                 "rho": torch.tensor(rho, dtype=torch.float32),
                 "action": torch.tensor(int(action), dtype=torch.int64),
                 "subgoal": torch.tensor(self._k, dtype=torch.int64),
+                "k": int1(self._expert_k()),
             },
             "task": {
                 "kind": int1(ep.kind),
@@ -431,6 +436,12 @@ class PlanFollowEnv(NavEnv):
             if self._path_distance(pos, ep.positions[node]) <= radius:
                 ep.reached.add(node)
         ep.metrics["nodes_reached"] = float(len(ep.reached))
+
+    def _expert_k(self) -> int:
+        ep, k = self.episode, 1
+        while k < ep.length and k in ep.reached:
+            k += 1
+        return k
 
     def _labels(self) -> tuple[int, float, Action]:
         """(phi*, rho*) towards subgoal k (phi* = -1 when the plan is finished) and the expert

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from topovln.commands.data import draw_episode
 from topovln.data.build import build_dataset
-from topovln.data.cli import draw_episode
 from topovln.data.config import DatasetConfig
 from topovln.data.files import SPLITS, card_file, load_ground_truth, load_scene, load_split
 from topovln.io import atomic_write_text

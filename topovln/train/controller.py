@@ -27,25 +27,21 @@ Example:
 
 from __future__ import annotations
 
-import functools
 import logging
-import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
-from torchrl.collectors import Collector, MultiSyncCollector
-from torchrl.envs import EnvBase, SerialEnv
-from torchrl.weight_update import SharedMemWeightSyncScheme
+from tensordict import TensorDictBase
+from torchrl.data import ReplayBuffer
 
-from topovln.envs import EnvPoolConfig, NavEnvConfig, make_batched_env
-from topovln.envs.plan_follow import TASKS, PlanFollowConfig, PlanFollowEnv
+from topovln.envs import NavEnvConfig
+from topovln.envs.plan_follow import TASKS, PlanFollowConfig
 from topovln.modules.controller import ControllerConfig, ControllerLoss, HighLevelController
-from topovln.policies import DaggerMixing, build_controller_policy, dagger_policy
+from topovln.policies import build_controller_policy
 from topovln.sim import PanoramaConfig, SimConfig
 from topovln.train.checkpoint import (
     BUFFER,
@@ -54,7 +50,8 @@ from topovln.train.checkpoint import (
     save_checkpoint,
     save_controller,
 )
-from topovln.train.rollouts import run_episodes
+from topovln.train.collection import build_collection_policy, make_collector, task_envs
+from topovln.train.rollouts import EpisodeResult, run_episodes
 from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 from topovln.world.geometry import N_SECTORS
 
@@ -123,9 +120,17 @@ class DaggerConfig:
         for name in ("workers", "iterations", "epochs", "fresh_samples"):
             if getattr(self, name) < 0:
                 raise ValueError(f"DaggerConfig.{name}={getattr(self, name)!r}: must be >= 0")
-        for name in ("envs_per_worker", "frames_per_batch", "offline_samples",
-                     "samples_per_iteration", "offline_epochs", "batch_size", "buffer_size",
-                     "eval_episodes", "torch_threads"):
+        for name in (
+            "envs_per_worker",
+            "frames_per_batch",
+            "offline_samples",
+            "samples_per_iteration",
+            "offline_epochs",
+            "batch_size",
+            "buffer_size",
+            "eval_episodes",
+            "torch_threads",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"DaggerConfig.{name}={getattr(self, name)!r}: must be >= 1")
         if self.frames_per_batch % max(self.workers, 1):
@@ -147,7 +152,7 @@ class DaggerConfig:
 
     @classmethod
     def preset(cls, name: str) -> DaggerConfig:
-        """"cpu": 32 x 96 panoramas, six houses, ~24k offline samples and three DAgger
+        """ "cpu": 32 x 96 panoramas, six houses, ~24k offline samples and three DAgger
         iterations, sized for two CPU cores (< 45 min); "paper": the paper's C_high, 144 x 576
         panoramas and 2M offline samples (about 1.2 MB a sample on disk: size buffer_size to
         the disk)."""
@@ -213,8 +218,9 @@ def train_controller(
     torch.set_num_threads(config.torch_threads)
     c_high = HighLevelController(config.controller)
     loss_fn = ControllerLoss(c_high, config.controller)
-    optimiser = torch.optim.AdamW(c_high.parameters(), lr=config.lr,
-                                  weight_decay=config.weight_decay)
+    optimiser = torch.optim.AdamW(
+        c_high.parameters(), lr=config.lr, weight_decay=config.weight_decay
+    )
     buffer = make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size)
     history: list[dict[str, float]] = []
     start, frames_total = 0, 0
@@ -233,19 +239,23 @@ def train_controller(
             )
         start, frames_total, history = state["iteration"], state["frames"], state["history"]
         log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
+    if start > config.iterations:
+        return TrainResult(history, state_dir / CONTROLLER, len(buffer))
 
     # Seeds of the envs and of the DAgger draws, per (run seed, first iteration, worker).
     seeds = np.random.SeedSequence([seed, start]).generate_state(max(config.workers, 1) + 1)
     c_high.eval()  # batch norm uses running statistics whenever the policy acts
-    mixing = DaggerMixing(1.0, seed=int(seeds[-1]))
-    policy = dagger_policy(build_controller_policy(config.controller, c_high), mixing)
-    collector = _make_collector(config, policy, [int(s) for s in seeds[:-1]])
-    eval_env = _eval_env(config)
+    policy, mixing, localisation = build_collection_policy(
+        config.controller, c_high, seed=int(seeds[-1])
+    )
+    collector = make_collector(config, policy, [int(s) for s in seeds[:-1]])
+    evaluation = task_envs(config.env, config.eval_scenes)
     try:
         batches = iter(collector)
         for iteration in range(start, config.iterations + 1):
             record: dict[str, float] = {"iteration": iteration, "beta": config.beta(iteration)}
             mixing.set_beta(config.beta(iteration))
+            localisation.set_enabled(iteration == 0)
             collector.update_policy_weights_()
 
             # Collect exactly `target` labelled samples with the current policy.
@@ -261,9 +271,14 @@ def train_controller(
                 added, frames = added + len(samples), frames + batch.numel()
             collect_s = time.perf_counter() - t0
             frames_total += frames
-            record.update(frames=frames, frames_total=frames_total, samples=added,
-                          buffer_len=len(buffer), collect_s=collect_s,
-                          collect_fps=frames / collect_s)
+            record.update(
+                frames=frames,
+                frames_total=frames_total,
+                samples=added,
+                buffer_len=len(buffer),
+                collect_s=collect_s,
+                collect_fps=frames / collect_s,
+            )
             if fresh:
                 record.update(_score(c_high, torch.cat(fresh)[: config.fresh_samples]))
 
@@ -276,28 +291,44 @@ def train_controller(
 
             # Evaluate on fixed tasks (reseeded: the same tasks every iteration).
             t0 = time.perf_counter()
-            eval_env.set_seed(seed + 1_000_003)
+            evaluation.set_seed(seed + 1_000_003)
             c_high.eval()
-            record.update(_eval_metrics(run_episodes(
-                eval_env, build_controller_policy(config.controller, c_high),
-                config.eval_episodes)))
+            record.update(
+                _eval_metrics(
+                    run_episodes(
+                        evaluation,
+                        build_controller_policy(config.controller, c_high),
+                        config.eval_episodes,
+                    )
+                )
+            )
             record["eval_s"] = time.perf_counter() - t0
 
             history.append(record)
             save_controller(state_dir / CONTROLLER, config.controller, c_high)
-            save_checkpoint(state_dir, {
-                "iteration": iteration + 1, "frames": frames_total, "history": history,
-                "model": c_high.state_dict(), "optimizer": optimiser.state_dict(),
-                "loss_rng": loss_fn.generator.get_state(), "torch_rng": torch.get_rng_state(),
-                "buffer_len": len(buffer),
-            }, buffer)
-            log.info("iteration %d: %s", iteration,
-                     " ".join(f"{k}={v:.4g}" for k, v in record.items()))
+            save_checkpoint(
+                state_dir,
+                {
+                    "iteration": iteration + 1,
+                    "frames": frames_total,
+                    "history": history,
+                    "model": c_high.state_dict(),
+                    "optimizer": optimiser.state_dict(),
+                    "loss_rng": loss_fn.generator.get_state(),
+                    "torch_rng": torch.get_rng_state(),
+                    "buffer_len": len(buffer),
+                },
+                buffer,
+            )
+            log.info(
+                "iteration %d: %s", iteration, " ".join(f"{k}={v:.4g}" for k, v in record.items())
+            )
             if on_iteration is not None:
                 on_iteration(record, history)
     finally:
         collector.shutdown()
-        eval_env.close()
+        if not evaluation.is_closed:
+            evaluation.close()
     return TrainResult(history, state_dir / CONTROLLER, len(buffer))
 
 
@@ -305,7 +336,7 @@ def _train_epochs(
     c_high: HighLevelController,
     loss_fn: ControllerLoss,
     optimiser: torch.optim.Optimizer,
-    buffer,
+    buffer: ReplayBuffer,
     epochs: int,
 ) -> dict[str, float]:
     """``epochs`` passes over the buffer; mean losses and metrics, and samples/s."""
@@ -319,7 +350,7 @@ def _train_epochs(
         out["loss"].backward()
         optimiser.step()
         for key, value in out.items():
-            sums[key] = sums.get(key, 0.0) + float(value)
+            sums[key] = sums.get(key, 0.0) + float(value.detach())
     c_high.eval()
     elapsed = time.perf_counter() - t0
     metrics = {f"train_{k}": v / max(steps, 1) for k, v in sums.items()}
@@ -329,7 +360,7 @@ def _train_epochs(
 
 
 @torch.no_grad()
-def _score(c_high: HighLevelController, samples) -> dict[str, float]:
+def _score(c_high: HighLevelController, samples: TensorDictBase) -> dict[str, float]:
     """Accuracy of the current C_high on samples it has not been trained on yet."""
     c_high.eval()
     o_prev, o_curr, o_k, phi, rho = sample_inputs(samples)
@@ -347,7 +378,7 @@ def _score(c_high: HighLevelController, samples) -> dict[str, float]:
     }
 
 
-def _eval_metrics(results) -> dict[str, float]:
+def _eval_metrics(results: list[EpisodeResult]) -> dict[str, float]:
     out: dict[str, float] = {}
     for name in ("success", "oscillations", "premature_advances", "steps"):
         out[f"eval_{name}"] = float(np.mean([r.metrics[name] for r in results]))
@@ -356,66 +387,3 @@ def _eval_metrics(results) -> dict[str, float]:
         if sel:
             out[f"eval_success_{task}"] = float(np.mean(sel))
     return out
-
-
-# --- collectors and envs (module-level functions: workers are spawned, so they must pickle) ----
-
-
-def worker_env(scenes: tuple[int, ...], config: PlanFollowConfig, seed: int) -> EnvBase:
-    """One collector worker's envs: a SerialEnv over ``scenes`` (one env per house), seeded."""
-    env = make_batched_env(
-        PlanFollowEnv, EnvPoolConfig(scene_seeds=scenes, workers=len(scenes), backend="serial"),
-        config=config,
-    )
-    env.set_seed(seed)
-    return env
-
-
-def collection_policy(config: ControllerConfig, seed: int) -> torch.nn.Module:
-    """A worker's DAgger policy: its own C_high copy (eval mode) and mixing seed; the weights
-    and beta arrive through ``update_policy_weights_``."""
-    c_high = HighLevelController(config).eval()
-    return dagger_policy(build_controller_policy(config, c_high), DaggerMixing(1.0, seed=seed))
-
-
-def worker_scenes(config: DaggerConfig, worker: int) -> tuple[int, ...]:
-    """Houses of ``worker``'s envs: env j gets train_scenes[(worker + W * j) % len]."""
-    w, scenes = max(config.workers, 1), config.train_scenes
-    return tuple(scenes[(worker + w * j) % len(scenes)] for j in range(config.envs_per_worker))
-
-
-def _make_collector(config: DaggerConfig, policy: torch.nn.Module, seeds: list[int]):
-    envs = [
-        functools.partial(worker_env, worker_scenes(config, w), config.env, seeds[w])
-        for w in range(max(config.workers, 1))
-    ]
-    common = dict(frames_per_batch=config.frames_per_batch, total_frames=-1, compact_obs=True)
-    if config.workers == 0:
-        return Collector(envs[0](), policy, **common)
-    return MultiSyncCollector(
-        envs,
-        policy=policy,
-        policy_factory=[
-            functools.partial(collection_policy, config.controller, s) for s in seeds
-        ],
-        weight_sync_schemes={"policy": SharedMemWeightSyncScheme()},
-        cat_results="stack",
-        **common,
-    )
-
-
-def _eval_env(config: DaggerConfig) -> EnvBase:
-    """One env per (evaluation house, task kind), expert labels off."""
-    makers = []
-    for scene in config.eval_scenes:
-        for kind in range(len(TASKS)):
-            probs = tuple(float(i == kind) for i in range(len(TASKS)))
-            cfg = replace(config.env, task_probs=probs, labels=False)
-            makers.append(functools.partial(PlanFollowEnv, scene_seed=scene, config=cfg))
-    return SerialEnv(len(makers), makers)
-
-
-def success_curve(history: list[dict[str, Any]]) -> tuple[list[int], list[float]]:
-    """(iterations, evaluation success) of a run's history, for plots."""
-    its = [int(r["iteration"]) for r in history]
-    return its, [float(r.get("eval_success", math.nan)) for r in history]

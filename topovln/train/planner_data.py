@@ -5,7 +5,7 @@ An episode discarded for a map kind (start or goal > 2 m from every node: its no
 is skipped for that kind only.
 
 Example:
-    >>> source = DatasetMaps.open("data/topovln-cpu", maps_cache="cache/maps")  # doctest: +SKIP
+    >>> source = DatasetMaps("data/topovln-cpu", dataset_config, "cache/maps")  # doctest: +SKIP
     >>> data = load_planner_data(source, "train", ("ag",), extractor, "cache/node_feat")  # doctest: +SKIP
     >>> for rows, batch in data.batches(16, np.random.default_rng(0)): ...  # doctest: +SKIP
 """
@@ -26,11 +26,10 @@ from torch.nn.utils.rnn import pad_sequence
 from topovln import keys
 from topovln.data.config import DatasetConfig
 from topovln.data.episode import Episode
-from topovln.data.files import card_file, load_card, load_scene, load_split
+from topovln.data.files import load_scene, load_split
 from topovln.maps import MapStore, TopoMap
 from topovln.modules.features import NodeFeatureExtractor, map_features
 from topovln.modules.planner import PLAN_START, PLAN_TARGET
-from topovln.recipes import build
 from topovln.world import House, NavGrid
 
 MAP_KIND_CHOICES = ("ag", "predefined", "both")
@@ -44,8 +43,9 @@ def map_kinds(choice: str) -> tuple[str, ...]:
 
 
 class DatasetMaps:
-    """The houses, maps and navigation grids a dataset folder was built on (read from its card:
-    the maps are fetched from the map store under `maps_cache`, built there if missing)."""
+    """The houses, maps and navigation grids of dataset folder `root`, built with `config` (the
+    card's "config" block): maps come from the map store under `maps_cache`, built there if
+    missing."""
 
     def __init__(self, root: str | os.PathLike[str], config: DatasetConfig,
                  maps_cache: str | os.PathLike[str]) -> None:
@@ -57,17 +57,6 @@ class DatasetMaps:
         self._houses: dict[str, House] = {}
         self._maps: dict[str, dict[str, TopoMap]] = {}
         self._grids: dict[str, NavGrid] = {}
-
-    @classmethod
-    def open(cls, root: str | os.PathLike[str], maps_cache: str | os.PathLike[str]
-             ) -> DatasetMaps:
-        """Read the dataset's build config from `root/card.json`."""
-        card = load_card(root)
-        if "config" not in card:
-            raise ValueError(f"{card_file(root)}: no 'config' block (built by an older "
-                             "topovln?); rebuild the dataset")
-        config = build(DatasetConfig, card["config"], f"{card_file(root)}: config")
-        return cls(root, config, maps_cache)
 
     @property
     def kinds(self) -> tuple[str, ...]:

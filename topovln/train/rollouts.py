@@ -100,7 +100,7 @@ def _record_step(trace: Trace, td: TensorDictBase) -> None:
 def _result(b: int, td: TensorDictBase, trace: Trace | None) -> EpisodeResult:
     length = int(td[keys.PLAN_LENGTH].item())
     if trace is not None:
-        trace.positions.append(td["next", *keys.STATE_POSITION].double().numpy().copy())
+        trace.positions.append(td[("next", *keys.STATE_POSITION)].double().numpy().copy())
     return EpisodeResult(
         env=b,
         scene=int(td[TASK_SCENE].item()),

@@ -40,9 +40,7 @@ def _compact(pano: torch.Tensor) -> TensorDict:
     )
 
 
-def frames_to_samples(
-    frames: TensorDictBase, depth_scale: float, iteration: int
-) -> TensorDict:
+def frames_to_samples(frames: TensorDictBase, depth_scale: float, iteration: int) -> TensorDict:
     """Labelled training samples [M] from collector frames of any batch shape.
 
     Keeps ``phi``, ``rho``, the three panoramas and, for diagnostics, the task kind, the house
@@ -91,7 +89,9 @@ def make_buffer(path: str | Path, max_size: int, batch_size: int) -> ReplayBuffe
     ``len(buffer) // batch_size`` draws are one epoch.
     """
     if max_size < 1 or batch_size < 1:
-        raise ValueError(f"make_buffer: max_size={max_size} and batch_size={batch_size} must be >= 1")
+        raise ValueError(
+            f"make_buffer: max_size={max_size} and batch_size={batch_size} must be >= 1"
+        )
     path = Path(path)
     storage = LazyMemmapStorage(max_size, scratch_dir=path / "storage", existsok=True)
     return ReplayBuffer(

@@ -4,8 +4,9 @@
     topovln data stats DIR                       # the card, as JSON
     topovln data show EPISODE_ID --data DIR [--out PNG]
 
-This is the command layer (like topovln.cli): it may draw with topovln.viz, which the rest of
-topovln.data never imports. Heavy modules are imported inside the handlers.
+A command module (top layer, beside topovln.cli): it draws with topovln.viz and shows progress
+with topovln.tracking, which topovln.data itself may not import. Heavy modules are imported
+inside the handlers.
 """
 
 from __future__ import annotations
@@ -27,8 +28,11 @@ TEXT_SCALE, LINE_H = 0.5, 20
 
 def add(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
-    p = sub.add_parser("build", help="build a dataset folder", description="build a dataset "
-                       "folder: VLN-CE episode files per split, houses, card.json")
+    p = sub.add_parser(
+        "build",
+        help="build a dataset folder",
+        description="build a dataset folder: VLN-CE episode files per split, houses, card.json",
+    )
     p.add_argument("--preset", choices=("cpu", "paper"), default="cpu")
     p.add_argument("--out", required=True, help="dataset folder (new, empty, or an earlier build)")
     p.add_argument("--seed", type=int, default=0, help="episode and instruction seed (>= 0)")
@@ -49,8 +53,9 @@ def run_build(args: argparse.Namespace) -> int:
     from topovln.tracking import progress
 
     card = build_dataset(DatasetConfig.preset(args.preset), args.out, args.seed, progress)
-    print(json.dumps({"out": str(args.out), "episodes": card["episodes"],
-                      "timing": card["timing"]}))
+    print(
+        json.dumps({"out": str(args.out), "episodes": card["episodes"], "timing": card["timing"]})
+    )
     return 0
 
 
@@ -62,10 +67,10 @@ def run_stats(args: argparse.Namespace) -> int:
 
 
 def run_show(args: argparse.Namespace) -> int:
+    import cv2
+
     from topovln.data.files import find_episode, load_ground_truth, load_scene
     from topovln.io import atomic_path
-
-    import cv2
 
     split, ep = find_episode(args.data, args.episode_id)
     truth = load_ground_truth(args.data, split).get(ep.episode_id)
@@ -78,8 +83,9 @@ def run_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def draw_episode(house: House, ep: Episode, truth: GroundTruth | None = None,
-                 split: str = "") -> np.ndarray:
+def draw_episode(
+    house: House, ep: Episode, truth: GroundTruth | None = None, split: str = ""
+) -> np.ndarray:
     """BGR image: the house plan with the reference path (blue, dots at its points), the
     expert's positions (green), the start (green dot with a heading tick), the goal (red dot and
     its success circle), and the instruction written under the plan."""
@@ -102,18 +108,29 @@ def draw_episode(house: House, ep: Episode, truth: GroundTruth | None = None,
     centre = tuple(int(v) for v in canvas.world_to_px(np.asarray(ep.goal_position)))
     cv2.circle(img, centre, int(ep.goal_radius * canvas.px_per_m), GOAL, 1, cv2.LINE_AA)
 
-    head = (f"episode {ep.episode_id} ({split or 'split ?'}, {ep.scene_id}, trajectory "
-            f"{ep.trajectory_id}): geodesic {ep.geodesic_distance:.1f} m")
-    nodes = ", ".join(f"{k} {'discarded' if v is None else len(v)}"
-                      for k, v in sorted(ep.node_paths.items()))
+    head = (
+        f"episode {ep.episode_id} ({split or 'split ?'}, {ep.scene_id}, trajectory "
+        f"{ep.trajectory_id}): geodesic {ep.geodesic_distance:.1f} m"
+    )
+    nodes = ", ".join(
+        f"{k} {'discarded' if v is None else len(v)}" for k, v in sorted(ep.node_paths.items())
+    )
     if nodes:
         head += f"; nodes: {nodes}"
     width = img.shape[1] - 24
     lines = _wrap(head, width) + _wrap(ep.instruction_text, width)
     band = np.full((LINE_H * len(lines) + 16, img.shape[1], 3), 255, np.uint8)
     for i, line in enumerate(lines):
-        cv2.putText(band, line, (12, 20 + LINE_H * i), cv2.FONT_HERSHEY_SIMPLEX, TEXT_SCALE,
-                    (20, 20, 20), 1, cv2.LINE_AA)
+        cv2.putText(
+            band,
+            line,
+            (12, 20 + LINE_H * i),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            TEXT_SCALE,
+            (20, 20, 20),
+            1,
+            cv2.LINE_AA,
+        )
     return np.concatenate([img, band], axis=0)
 
 

@@ -1,0 +1,17 @@
+# The controller's success at following plans (the paper's Table 2): point goals and random AG /
+# predefined plans, seen and unseen houses, unbiased and sigma^2 in {5, 3, 2}; writes results.json.
+#   topovln run recipes/controller_eval.yaml checkpoint=runs/controller_dagger-<time>/controller.pt
+job: controller_eval
+name: controller_eval
+preset: cpu
+seed: 0
+tracking: {backends: [csv, wandb]}
+checkpoint: runs/controller_dagger/controller.pt
+seen_scenes: [0, 1]
+unseen_scenes: [10000, 10001]
+episodes: 10
+sigma2s: [null, 5, 3, 2]
+backend: parallel
+pictures: 1
+env:
+  maps_dir: cache/maps-32x96

@@ -1,0 +1,69 @@
+"""The DAgger loop: schedule, tracking records, checkpoints, and resuming a killed run."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+import topovln.train.controller as dagger
+from topovln.train import load_checkpoint, load_controller, make_buffer, train_controller
+
+
+def stored(state_dir, config):
+    buffer = make_buffer(state_dir / "buffer", config.buffer_size, config.batch_size)
+    buffer.loads(state_dir / "buffer")
+    return buffer.storage[: len(buffer)].to_tensordict()
+
+
+def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp_path,
+                                                                  monkeypatch):
+    cfg = tiny_dagger
+    real = dagger._train_epochs
+    calls = []
+
+    def killed_in_iteration_1(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:  # iteration 1, after its collection
+            raise RuntimeError("killed")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(dagger, "_train_epochs", killed_in_iteration_1)
+    with pytest.raises(RuntimeError, match="killed"):
+        train_controller(cfg, tmp_path, seed=0)
+    monkeypatch.undo()
+
+    state = load_checkpoint(tmp_path)
+    assert state["iteration"] == 1 and state["buffer_len"] == cfg.offline_samples
+    assert [r["iteration"] for r in state["history"]] == [0]
+    # The killed iteration wrapped around the bounded buffer (60 + 40 > 80 samples): slots
+    # 60..79 and 0..19. Slots 20..59 hold offline samples that the schedule keeps.
+    before = stored(tmp_path, cfg)
+    assert len(before) == cfg.offline_samples
+    kept = before[20:60].clone()
+    assert (kept["iteration"] == 0).all()
+
+    seen = []
+    result = train_controller(cfg, tmp_path, seed=0, on_iteration=lambda r, h: seen.append(r))
+    assert [r["iteration"] for r in result.history] == [0, 1]
+    assert [r["beta"] for r in result.history] == [1.0, 0.75]
+    assert result.history[0] == state["history"][0]
+    assert [r["iteration"] for r in seen] == [1]
+    assert result.buffer_len == cfg.buffer_size
+    after = stored(tmp_path, cfg)
+    assert (after["iteration"][20:60] == 0).all()
+    assert (after["iteration"][:20] == 1).all() and (after["iteration"][60:] == 1).all()
+    for key in ("phi", "rho", ("o_curr", "rgb"), ("o_k", "depth")):
+        assert torch.equal(after[20:60][key], kept[key])
+    assert load_checkpoint(tmp_path)["iteration"] == 2
+
+    record = result.history[1]
+    for key in ("frames", "collect_fps", "train_loss", "train_phi_accuracy",
+                "train_rho_abs_error", "train_samples_per_s", "fresh_phi_accuracy",
+                "eval_success", "eval_success_pointgoal", "eval_success_ag",
+                "eval_success_predefined", "buffer_len"):
+        assert key in record, key
+    assert record["samples"] == cfg.samples_per_iteration
+    config, c_high = load_controller(result.controller_path)
+    assert config == cfg.controller and not c_high.training
+    # Nothing left to do: a finished run resumes to no further iteration.
+    assert train_controller(cfg, tmp_path, seed=0).history == result.history

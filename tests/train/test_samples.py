@@ -1,0 +1,95 @@
+"""Frames -> training samples, the on-disk buffer, and the collection policy's switches."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from topovln import keys
+from topovln.envs.plan_follow import EXPERT_K, EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
+from topovln.modules.controller import HighLevelController
+from topovln.train.collection import build_collection_policy, worker_scenes
+from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
+
+H, W, KMAX, SCALE = 4, 24, 5, 15.0
+
+
+def frames(subgoal: list[int], phi: list[int]) -> TensorDict:
+    """Frames [2, n/2] whose plan node j has every channel = (10 * env + j) / 255."""
+    n = len(subgoal)
+    node = torch.arange(KMAX, dtype=torch.float32)
+    env = torch.arange(n, dtype=torch.float32)[:, None]
+    value = ((10 * env + node) / 255.0)[:, :, None, None, None]
+    rgb = torch.randint(0, 256, (n, H, W, 3), generator=torch.Generator().manual_seed(0))
+    td = TensorDict(
+        {
+            keys.PLAN_PANO: value.expand(n, KMAX, H, W, 4).clone(),
+            keys.OBS_RGB: rgb.to(torch.uint8),
+            keys.OBS_DEPTH: torch.full((n, H, W, 1), 3.0),
+            keys.EXPERT_PHI: torch.tensor(phi),
+            keys.EXPERT_RHO: torch.linspace(0, 1, n),
+            EXPERT_SUBGOAL: torch.tensor(subgoal),
+            TASK_KIND: torch.ones(n, 1, dtype=torch.int64),
+            TASK_SCENE: torch.full((n, 1), 7),
+        },
+        batch_size=[n],
+    )
+    return td.reshape(2, n // 2)
+
+
+def test_samples_hold_the_triple_the_labels_refer_to():
+    s = frames_to_samples(frames(subgoal=[1, 3, 2, 4], phi=[5, -1, 7, 9]), SCALE, iteration=2)
+    assert len(s) == 3  # the finished-plan frame (phi = -1) has no label
+    o_prev, o_curr, o_k, phi, rho = sample_inputs(s)
+    # Frames 0, 2, 3 (envs 0, 2, 3) with subgoals 1, 2, 4: o_prev = node k - 1, o_k = node k.
+    expected_prev = torch.tensor([0, 20 + 1, 30 + 3]) / 255.0
+    expected_k = torch.tensor([1, 20 + 2, 30 + 4]) / 255.0
+    torch.testing.assert_close(o_prev[:, 0, 0, 0], expected_prev, atol=1e-3, rtol=0)
+    torch.testing.assert_close(o_k[:, 0, 0, 0], expected_k, atol=1e-3, rtol=0)
+    assert o_k.shape == (3, H, W, 4)
+    assert phi.tolist() == [5, 7, 9]
+    torch.testing.assert_close(rho, torch.linspace(0, 1, 4)[[0, 2, 3]])
+    assert s["iteration"].tolist() == [2, 2, 2] and s["scene"].tolist() == [7, 7, 7]
+    # RGB is stored exactly, depth as float16 already scaled.
+    src = frames([1, 3, 2, 4], [5, -1, 7, 9]).reshape(-1)
+    assert torch.equal(s["o_curr", "rgb"], src[keys.OBS_RGB][[0, 2, 3]])
+    torch.testing.assert_close(o_curr[..., 3], torch.full((3, H, W), 3.0 / SCALE), atol=1e-3,
+                               rtol=0)
+
+
+def test_buffer_survives_dump_and_load_and_overwrites_the_oldest(tmp_path):
+    samples = frames_to_samples(frames([1, 2, 3, 4], [1, 2, 3, 4]), SCALE, iteration=0)
+    buffer = make_buffer(tmp_path / "buffer", max_size=6, batch_size=2)
+    buffer.extend(samples)
+    buffer.dumps(tmp_path / "buffer")
+    again = make_buffer(tmp_path / "buffer", max_size=6, batch_size=2)
+    again.loads(tmp_path / "buffer")
+    assert len(again) == 4 and torch.equal(again.storage[:4]["phi"], samples["phi"])
+    again.extend(frames_to_samples(frames([1, 1, 1, 1], [9, 9, 9, 9]), SCALE, iteration=1))
+    assert len(again) == 6
+    assert again.storage[:6]["phi"].tolist() == [9, 9, 3, 4, 9, 9]
+    with pytest.raises(ValueError, match="max_size=0"):
+        make_buffer(tmp_path / "x", 0, 2)
+
+
+def test_collection_policy_switches_ship_as_weights(tiny_dagger):
+    cfg = tiny_dagger.controller
+    policy, mixing, localisation = build_collection_policy(cfg, HighLevelController(cfg).eval(), 0)
+    weights = TensorDict.from_module(policy).flatten_keys(".")
+    names = [k.rsplit(".", 1)[-1] for k in weights.keys()]
+    assert "beta" in names and "enabled" in names
+    module = policy[-1].module
+    k, expert_k = torch.tensor([[1], [2]]), torch.tensor([[3], [3]])
+    assert module(k, expert_k).squeeze(-1).tolist() == [3, 3]
+    localisation.set_enabled(False)
+    assert module(k, expert_k).squeeze(-1).tolist() == [1, 2]
+    assert EXPERT_K in policy.in_keys
+
+
+def test_houses_are_dealt_round_robin(tiny_dagger):
+    from dataclasses import replace
+
+    cfg = replace(tiny_dagger, train_scenes=(0, 1, 2, 3, 4), workers=2, envs_per_worker=3,
+                  frames_per_batch=40)
+    assert worker_scenes(cfg, 0) == (0, 2, 4) and worker_scenes(cfg, 1) == (1, 3, 0)

@@ -1,0 +1,282 @@
+"""Controller evaluation in isolation (the paper's Table 2): success at following random plans.
+
+Tasks (``PlanFollowEnv``): point goals at most 5 m away and random plans of at most 12 nodes in
+the agent-generated (AG) and designer ("predefined", the R2R-like graph) maps, in seen (training)
+and unseen houses; success = STOP within 1 m (geodesic) of the final node. Every bias setting
+("unbiased", "sigma2=5", ...) runs the same episodes: each (house, task) env is reseeded before
+each setting.
+
+The run directory receives ``results.json`` (a list of rows, one per (setting, map, split):
+``setting``, ``map`` (pointgoal / ag / predefined), ``split`` (seen / unseen), ``success``
+(fraction), ``success_ci`` ([low, high], Wilson 95%), ``episodes``, ``spl`` and the means of the
+diagnostics ``oscillations``, ``premature_advances``, ``collisions``, ``steps``,
+``path_length``, ``distance_to_goal`` and ``progress`` (plan nodes reached / nodes after the
+start)), ``table.md`` (Table 2's layout: success in percent, seen / unseen) and
+``episodes/*.png`` (top-down trajectory over the plan, and panoramas with the chosen direction).
+
+Example:
+    >>> cfg = ControllerEvalConfig(checkpoint="runs/controller_dagger-.../controller.pt")
+    >>> rows = evaluate_controller(cfg, Path("runs/eval"), seed=0)
+    >>> [r["success"] for r in rows if r["setting"] == "sigma2=3"]
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+
+from topovln.envs.plan_follow import TASKS, PlanFollowConfig
+from topovln.evaluate.metrics import spl, wilson_interval
+from topovln.io import atomic_write_text
+from topovln.policies import build_controller_policy
+from topovln.train.checkpoint import load_controller
+from topovln.train.collection import task_envs
+from topovln.train.controller import DaggerConfig
+from topovln.train.rollouts import EpisodeResult, run_episodes
+from topovln.viz import TopDownCanvas, draw_house
+from topovln.viz.panorama import panorama_strip
+from topovln.world import generate_house
+
+SPLITS = ("seen", "unseen")
+MAP_LABELS = {"pointgoal": "Pointgoal", "ag": "AG", "predefined": "Predefined"}
+DIAGNOSTICS = (
+    "oscillations",
+    "premature_advances",
+    "collisions",
+    "steps",
+    "path_length",
+    "distance_to_goal",
+)
+
+
+def setting_name(sigma2: float | None) -> str:
+    """ "unbiased" for no bias, else "sigma2=<value>" (e.g. "sigma2=3")."""
+    return "unbiased" if sigma2 is None else f"sigma2={sigma2:g}"
+
+
+@dataclass(frozen=True)
+class ControllerEvalConfig:
+    """What the controller is evaluated on."""
+
+    checkpoint: str = "controller.pt"
+    """The controller file of a DAgger run (``<run>/controller.pt``)."""
+    env: PlanFollowConfig = field(default_factory=lambda: DaggerConfig.preset("cpu").env)
+    """Tasks and simulator (panoramas as the controller was trained with); labels are off."""
+    seen_scenes: tuple[int, ...] = (0, 1)
+    """Training houses."""
+    unseen_scenes: tuple[int, ...] = (10000, 10001)
+    """Houses never trained on (the dataset's val_unseen seeds)."""
+    episodes: int = 10
+    """Episodes per (house, task) and setting."""
+    sigma2s: tuple[float | None, ...] = (None, 5.0, 3.0, 2.0)
+    """Bias settings; null is "unbiased"."""
+    localisation_threshold: float | None = None
+    """Override of the localisation threshold d (m); null keeps the trained controller's."""
+    backend: Literal["serial", "parallel"] = "parallel"
+    """One process per (house, task) env (ParallelEnv), or all in this process (SerialEnv)."""
+    pictures: int = 1
+    """Episodes pictured per (setting, split, task), from the split's first house."""
+
+    def __post_init__(self) -> None:
+        if not self.checkpoint:
+            raise ValueError("ControllerEvalConfig.checkpoint: give the path of a controller.pt")
+        if self.backend not in ("serial", "parallel"):
+            raise ValueError(
+                f"ControllerEvalConfig.backend={self.backend!r}: expected 'serial' or 'parallel'"
+            )
+        if not self.seen_scenes and not self.unseen_scenes:
+            raise ValueError("ControllerEvalConfig: seen_scenes and unseen_scenes are both empty")
+        if self.episodes < 1 or self.pictures < 0:
+            raise ValueError(
+                f"ControllerEvalConfig: episodes={self.episodes} must be >= 1 and "
+                f"pictures={self.pictures} >= 0"
+            )
+        if not self.sigma2s or any(s is not None and not s > 0 for s in self.sigma2s):
+            raise ValueError(
+                f"ControllerEvalConfig.sigma2s={list(self.sigma2s)}: give values > 0 or null"
+            )
+        if self.localisation_threshold is not None and not self.localisation_threshold > 0:
+            raise ValueError(
+                f"ControllerEvalConfig.localisation_threshold={self.localisation_threshold}: "
+                "must be > 0 or null"
+            )
+
+    @classmethod
+    def preset(cls, name: str) -> ControllerEvalConfig:
+        """The tasks and simulator of ``DaggerConfig.preset(name)``."""
+        return cls(env=DaggerConfig.preset(name).env)
+
+
+def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) -> list[dict]:
+    """Run every setting on every split; write results.json, table.md and pictures."""
+    out_dir = Path(out_dir)
+    ctrl_cfg, c_high = load_controller(config.checkpoint)
+    if config.localisation_threshold is not None:
+        ctrl_cfg = replace(ctrl_cfg, localisation_threshold=config.localisation_threshold)
+    rows: list[dict[str, Any]] = []
+    for split, scenes in zip(SPLITS, (config.seen_scenes, config.unseen_scenes), strict=True):
+        if not scenes:
+            continue
+        env = task_envs(config.env, scenes, config.backend)
+        try:
+            for sigma2 in config.sigma2s:
+                policy = build_controller_policy(replace(ctrl_cfg, sigma2=sigma2), c_high)
+                env.set_seed(seed)
+                results = run_episodes(env, policy, config.episodes, record=config.pictures)
+                rows += summarize(results, setting_name(sigma2), split)
+                _pictures(results, scenes[0], setting_name(sigma2), split, config, out_dir)
+        finally:
+            env.close()
+    atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
+    atomic_write_text(out_dir / "table.md", results_table(rows))
+    return rows
+
+
+def summarize(results: list[EpisodeResult], setting: str, split: str) -> list[dict[str, Any]]:
+    """One row per task kind present in ``results``."""
+    rows = []
+    for kind, task in enumerate(TASKS):
+        sel = [r for r in results if r.kind == kind]
+        if not sel:
+            continue
+        wins = sum(int(r.metrics["success"]) for r in sel)
+        row: dict[str, Any] = {
+            "setting": setting,
+            "map": task,
+            "split": split,
+            "episodes": len(sel),
+            "success": wins / len(sel),
+            "success_ci": list(wilson_interval(wins, len(sel))),
+            "spl": float(
+                np.mean(
+                    [
+                        spl(
+                            bool(r.metrics["success"]),
+                            max(r.metrics["shortest_path"], 1e-6),
+                            r.metrics["path_length"],
+                        )
+                        for r in sel
+                    ]
+                )
+            ),
+            "progress": float(
+                np.mean([r.metrics["nodes_reached"] / max(r.plan_length - 1, 1) for r in sel])
+            ),
+        }
+        row.update({name: float(np.mean([r.metrics[name] for r in sel])) for name in DIAGNOSTICS})
+        rows.append(row)
+    return rows
+
+
+def results_table(rows: list[dict[str, Any]]) -> str:
+    """Markdown table in the paper's Table 2 layout: success % as seen / unseen."""
+    settings = list(dict.fromkeys(r["setting"] for r in rows))
+    maps = [m for m in TASKS if any(r["map"] == m for r in rows)]
+    cell = {(r["setting"], r["map"], r["split"]): r for r in rows}
+
+    def fmt(setting: str, task: str) -> str:
+        parts = []
+        for split in SPLITS:
+            r = cell.get((setting, task, split))
+            parts.append("-" if r is None else f"{100 * r['success']:.1f}")
+        return " / ".join(parts)
+
+    lines = [
+        "Controller success rate (%), seen / unseen",
+        "",
+        "| | " + " | ".join(settings) + " |",
+        "|---|" + "---|" * len(settings),
+    ]
+    lines += [
+        f"| {MAP_LABELS[m]} | " + " | ".join(fmt(s, m) for s in settings) + " |" for m in maps
+    ]
+    episodes = sorted({r["episodes"] for r in rows})
+    lines += ["", f"Episodes per cell: {', '.join(map(str, episodes))}."]
+    return "\n".join(lines) + "\n"
+
+
+def _pictures(
+    results: list[EpisodeResult],
+    scene: int,
+    setting: str,
+    split: str,
+    config: ControllerEvalConfig,
+    out_dir: Path,
+) -> None:
+    house = None
+    for r in results:
+        if r.trace is None or r.scene != scene:
+            continue
+        house = house or generate_house(scene)
+        img = episode_picture(house, r, config.env.success_radius)
+        name = f"{split}_{setting}_{TASKS[r.kind]}_{r.task_id}.png".replace("=", "")
+        path = out_dir / "episodes" / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not cv2.imwrite(str(path), img):
+            raise OSError(f"could not write {path}")
+
+
+def episode_picture(house, result: EpisodeResult, success_radius: float) -> np.ndarray:
+    """BGR picture of one episode: the plan (numbered nodes) and the trajectory over the house
+    plan, then the observation panoramas at the start, the middle and the end with the sector
+    the controller chose (red arrow)."""
+    trace = result.trace
+    canvas = TopDownCanvas.for_house(house, px_per_m=30.0)
+    top = draw_house(house, canvas=canvas)
+    plan = result.plan_positions
+    canvas.polyline(top, plan, (200, 120, 0), 2)
+    canvas.polyline(top, np.asarray(trace.positions), (0, 0, 220), 2)
+    for i, p in enumerate(plan):
+        canvas.point(top, p, (200, 120, 0), 5)
+        c, r = canvas.world_to_px(p)
+        cv2.putText(
+            top,
+            str(i),
+            (int(c) + 5, int(r) - 5),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (120, 60, 0),
+            1,
+            cv2.LINE_AA,
+        )
+    goal_px = canvas.world_to_px(plan[-1])
+    cv2.circle(
+        top,
+        (int(goal_px[0]), int(goal_px[1])),
+        int(success_radius * canvas.px_per_m),
+        (0, 160, 0),
+        1,
+        cv2.LINE_AA,
+    )
+    canvas.point(top, trace.positions[-1], (0, 0, 120), 6)
+    m = result.metrics
+    title = (
+        f"{TASKS[result.kind]} house {result.scene} task {result.task_id}: "
+        f"{'SUCCESS' if m['success'] else 'failure'}, {int(m['steps'])} steps, "
+        f"final distance {m['distance_to_goal']:.2f} m"
+    )
+    cv2.putText(top, title, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    n = len(trace.rgb)
+    strips = []
+    for t in sorted({0, n // 2, n - 1}):
+        label = f"step {t}: subgoal {trace.subgoals[t]}, chosen sector {trace.sectors[t]}"
+        strips.append(
+            panorama_strip(
+                trace.rgb[t],
+                trace.depth[t],
+                scale=2,
+                title=label,
+                arrow_sector=None if trace.sectors[t] < 0 else trace.sectors[t],
+            )
+        )
+    width = max(top.shape[1], *(s.shape[1] for s in strips))
+    rows = [
+        np.pad(a, ((0, 0), (0, width - a.shape[1]), (0, 0)), constant_values=255)
+        for a in (top, *strips)
+    ]
+    return np.concatenate(rows, axis=0)

@@ -1,0 +1,271 @@
+"""Planner evaluation in isolation (the paper's Table 1) and cross-modal attention pictures.
+
+A plan is executed by teleporting along its nodes, so the final position is its last node. Per
+(model, map kind, split): SR (geodesic distance from the last node to the goal < the goal radius,
+3 m), OS (some plan node within it), NE (metres), plus SPL, nDTW and SDTW of the node sequence,
+each with a 95% interval (Wilson for SR / OS, percentile bootstrap otherwise). CMTP-NS never
+stops: only its OS (and path length) are reported; SR, NE and the success-based metrics are null,
+as the paper's "-".
+
+The output folder receives `results.json` (a list of rows: `model`, `variant`, `map`, `split`,
+`episodes`, `sr`, `os`, `ne`, ..., and `<metric>_ci` = [low, high]; rates are fractions in
+[0, 1], distances metres), `table.md` (Table 1's layout, rates in percent) and `plans.json`
+(every plan's nodes per model, map and split, by episode id). The attention examples come back
+for drawing (topovln.viz.attention).
+
+Example:
+    >>> result = evaluate_planners(PlannerEvalConfig(models=(...,)), source, "runs/eval", 0)  # doctest: +SKIP
+    >>> result.rows[0]["sr"], result.rows[0]["sr_ci"]  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from topovln.data.files import SPLITS, load_vocab
+from topovln.evaluate.metrics import episode_metrics, summarize
+from topovln.io import atomic_write_text
+from topovln.maps import MAP_KINDS
+from topovln.modules.features import FeatureConfig, NodeFeatureExtractor, build_extractor
+from topovln.modules.planner import CMTP, PlannerConfig, PlannerInputs
+from topovln.train.planner import load_planner, predict_plans, stop_aware
+from topovln.train.planner_data import DatasetMaps, PlannerData, load_planner_data
+
+# Metrics a never-stopping planner (cmtp_ns) has.
+NO_STOP_METRICS = ("os", "path_length")
+KIND_LABELS = {"ag": "AG", "predefined": "Predefined"}
+
+
+@dataclass(frozen=True)
+class PlannerModelEntry:
+    """One evaluated model: its row label and its checkpoint (planner_train's export)."""
+
+    # Label of the model's rows ("CMTP", "GNN", ...).
+    name: str
+    # Planner checkpoint file.
+    checkpoint: str
+
+    def __post_init__(self) -> None:
+        if not self.name or not self.checkpoint:
+            raise ValueError(f"PlannerModelEntry: name={self.name!r} and checkpoint="
+                             f"{self.checkpoint!r} must be non-empty")
+
+
+@dataclass(frozen=True)
+class PlannerEvalConfig:
+    """What planner_eval evaluates."""
+
+    # Dataset folder.
+    dataset: str = "data/topovln-cpu"
+    # Map store the dataset's maps are read from.
+    maps_cache: str = "cache/maps"
+    # The models, in table order.
+    models: tuple[PlannerModelEntry, ...] = ()
+    # Map kinds evaluated ("ag", "predefined").
+    kinds: tuple[str, ...] = ("ag", "predefined")
+    # Splits evaluated.
+    splits: tuple[str, ...] = ("val_seen", "val_unseen")
+    # Episodes planned per batch.
+    batch_size: int = 32
+    # Confidence level of the intervals.
+    confidence: float = 0.95
+    # Bootstrap resamples for the non-rate metrics' intervals.
+    bootstrap_resamples: int = 2000
+    # Name of the (cmtp-variant) model whose attention is drawn; None draws none.
+    attention_model: str | None = "CMTP"
+    # Episodes drawn (chosen at random from the seed).
+    attention_episodes: int = 3
+    # Split and map kind of the drawn episodes.
+    attention_split: str = "val_unseen"
+    attention_kind: str = "ag"
+    # torch intra-op threads (0 keeps torch's default).
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        names = [m.name for m in self.models]
+        if len(set(names)) != len(names):
+            raise ValueError(f"PlannerEvalConfig.models: names repeat: {names}")
+        for name, values, allowed in (("kinds", self.kinds, MAP_KINDS),
+                                      ("splits", self.splits, SPLITS)):
+            if not values or any(v not in allowed for v in values):
+                raise ValueError(f"PlannerEvalConfig.{name}={list(values)!r}: expected a "
+                                 f"non-empty list from {list(allowed)}")
+        if self.batch_size < 1 or self.bootstrap_resamples < 1 or self.attention_episodes < 0:
+            raise ValueError(f"PlannerEvalConfig: batch_size={self.batch_size}, "
+                             f"bootstrap_resamples={self.bootstrap_resamples} must be >= 1 and "
+                             f"attention_episodes={self.attention_episodes} >= 0")
+        if not 0 < self.confidence < 1:
+            raise ValueError(f"PlannerEvalConfig.confidence={self.confidence!r}: expected a "
+                             "level in (0, 1)")
+        if self.attention_model is not None and self.models and \
+                self.attention_model not in names:
+            raise ValueError(f"PlannerEvalConfig.attention_model={self.attention_model!r}: "
+                             f"not among the models {names}")
+        if self.attention_split not in SPLITS or self.attention_kind not in MAP_KINDS:
+            raise ValueError(f"PlannerEvalConfig: attention_split={self.attention_split!r} / "
+                             f"attention_kind={self.attention_kind!r} must be a split / map kind")
+
+
+def plan_metrics(data: PlannerData, plans: list[np.ndarray]) -> list:
+    """EpisodeMetrics of every sample's plan, executed by teleporting along its nodes."""
+    out = []
+    for row, plan in enumerate(plans):
+        ep = data.samples[row].episode
+        out.append(episode_metrics(data.topo(row).positions[plan], data.goal_distance(row, plan),
+                                   ep.reference_xy, ep.geodesic_distance, ep.goal_radius))
+    return out
+
+
+@torch.no_grad()
+def plan_attention(model: CMTP, data: PlannerData, row: int, plan: np.ndarray) -> np.ndarray:
+    """First cross-modal layer's attention [len(plan), words] from the plan's nodes onto the
+    instruction (mean over heads), with the whole plan as the trajectory."""
+    batch = data.collate([row])
+    context = model.encode(PlannerInputs.from_tensordict(batch))
+    prefix = torch.as_tensor(plan, dtype=torch.int64)[None]
+    out = model.step(context, prefix, return_attention=True)
+    return out.attention[0].mean(0)[torch.as_tensor(plan)].numpy()
+
+
+def _cell(row: dict[str, Any], name: str, percent: bool) -> str:
+    value, ci = row[name], row[f"{name}_ci"]
+    if value is None:
+        return "-"
+    scale = 100.0 if percent else 1.0
+    digits = 1 if percent else 2
+    return f"{value * scale:.{digits}f} [{ci[0] * scale:.{digits}f}, {ci[1] * scale:.{digits}f}]"
+
+
+def markdown_table(rows: list[dict[str, Any]], splits: tuple[str, ...], confidence: float) -> str:
+    """Table 1's layout: a block per map kind, a row per model, SR / OS / NE per split."""
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    kinds = list(dict.fromkeys(r["map"] for r in rows))
+    index = {(r["model"], r["map"], r["split"]): r for r in rows}
+    head = "| Map | Model | " + " | ".join(
+        f"{s} {m}" for s in splits for m in ("SR % ↑", "OS % ↑", "NE m ↓")) + " |"
+    lines = [head, "|" + "---|" * (2 + 3 * len(splits))]
+    for kind in kinds:
+        for model in models:
+            cells = []
+            for split in splits:
+                r = index.get((model, kind, split))
+                cells += ["n/a"] * 3 if r is None else [
+                    _cell(r, "sr", True), _cell(r, "os", True), _cell(r, "ne", False)]
+            lines.append(f"| {KIND_LABELS.get(kind, kind)} | {model} | " + " | ".join(cells)
+                         + " |")
+    episodes = sorted({(r["map"], r["split"], r["episodes"]) for r in rows})
+    counts = ", ".join(f"{KIND_LABELS.get(k, k)} {s}: {n}" for k, s, n in episodes)
+    lines += ["", f"Values: mean [{confidence:.0%} interval] (Wilson for SR / OS, bootstrap for "
+              f"NE). Episodes: {counts}. CMTP-NS never stops, so its SR and NE are '-'."]
+    return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class AttentionExample:
+    """What an attention picture shows: an episode, its plan and the attention."""
+
+    scene_id: str
+    kind: str
+    episode_id: int
+    plan_xy: np.ndarray  # float [T, 2]: the plan's node positions
+    words: list[str]  # the instruction's tokens
+    attention: np.ndarray  # float [T, len(words)]
+    goal: tuple[float, float]
+    reference: np.ndarray  # float [M, 2]: the ground-truth path
+    final_distance: float  # geodesic metres from the plan's last node to the goal
+
+
+@dataclass(frozen=True)
+class PlannerEvalResult:
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    attention: list[AttentionExample]
+
+
+def evaluate_planners(config: PlannerEvalConfig, source: DatasetMaps,
+                      out_dir: str | os.PathLike[str], seed: int) -> PlannerEvalResult:
+    """Evaluate every model on every (map kind, split) of `source` (the dataset folder
+    config.dataset); writes the files described above into `out_dir`."""
+    if not config.models:
+        raise ValueError("PlannerEvalConfig.models is empty: list the checkpoints to evaluate")
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    out_dir = Path(out_dir)
+    vocab = load_vocab(config.dataset)
+    extractors: dict[str, NodeFeatureExtractor] = {}
+    datasets: dict[tuple[str, str, str, int], PlannerData] = {}
+
+    def data_for(fcfg: FeatureConfig, pcfg: PlannerConfig, digest: str, split: str,
+                 kind: str) -> PlannerData:
+        if digest not in extractors:
+            extractors[digest] = build_extractor(fcfg)
+            if extractors[digest].digest != digest:
+                raise ValueError(
+                    f"node features changed since training: the checkpoint used {digest}, the "
+                    f"configured extractor now gives {extractors[digest].digest}")
+        key = (digest, split, kind, pcfg.max_instr_len)
+        if key not in datasets:
+            datasets[key] = load_planner_data(source, split, (kind,), extractors[digest],
+                                              fcfg.cache_dir, pcfg.max_instr_len)
+        return datasets[key]
+
+    rng = np.random.default_rng(seed)
+    rows: list[dict[str, Any]] = []
+    plans_out: dict[str, dict[str, dict[str, dict[str, list[int]]]]] = {}
+    attention: list[AttentionExample] = []
+    for entry in config.models:
+        model, pcfg, fcfg, meta = load_planner(entry.checkpoint)
+        if entry.name == config.attention_model and not isinstance(model, CMTP):
+            raise ValueError(f"PlannerEvalConfig.attention_model={entry.name!r} is a "
+                             f"{pcfg.variant!r} model; attention pictures need a cmtp variant")
+        keep = (lambda name: True) if stop_aware(pcfg.variant) else \
+            (lambda name: name in NO_STOP_METRICS)
+        for kind in config.kinds:
+            for split in config.splits:
+                data = data_for(fcfg, pcfg, meta["feature_digest"], split, kind)
+                plans = predict_plans(model, data, config.batch_size)
+                summary = summarize(plan_metrics(data, plans), rng, config.confidence,
+                                    config.bootstrap_resamples, keep)
+                rows.append({"model": entry.name, "variant": pcfg.variant, "map": kind,
+                             "split": split, "checkpoint": entry.checkpoint,
+                             "trained_on": meta["map_kind"], **summary})
+                plans_out.setdefault(entry.name, {}).setdefault(kind, {})[split] = {
+                    str(s.episode.episode_id): p.tolist()
+                    for s, p in zip(data.samples, plans, strict=True)}
+                if (entry.name == config.attention_model and kind == config.attention_kind
+                        and split == config.attention_split):
+                    attention = attention_examples(model, data, plans, vocab.words,
+                                                   config.attention_episodes,
+                                                   np.random.default_rng(seed))
+    atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
+    atomic_write_text(out_dir / "table.md", markdown_table(rows, config.splits, config.confidence))
+    atomic_write_text(out_dir / "plans.json", json.dumps(plans_out) + "\n")
+    summary: dict[str, Any] = {"rows": len(rows)}
+    for r in rows:
+        for name in ("sr", "os", "ne"):
+            summary[f"{r['model']}/{r['map']}/{r['split']}/{name}"] = r[name]
+    return PlannerEvalResult(rows, summary, attention)
+
+
+def attention_examples(model: CMTP, data: PlannerData, plans: list[np.ndarray],
+                       words: tuple[str, ...], n: int, rng: np.random.Generator
+                       ) -> list[AttentionExample]:
+    """Attention of `n` samples drawn at random (in sample order)."""
+    rows = sorted(int(r) for r in rng.choice(len(data), size=min(n, len(data)), replace=False))
+    out = []
+    for row in rows:
+        sample, plan = data.samples[row], plans[row]
+        ep = sample.episode
+        out.append(AttentionExample(
+            scene_id=ep.scene_id, kind=sample.kind, episode_id=ep.episode_id,
+            plan_xy=data.topo(row).positions[plan], words=[words[t] for t in sample.tokens],
+            attention=plan_attention(model, data, row, plan), goal=ep.goal_position,
+            reference=ep.reference_xy, final_distance=float(data.goal_distance(row, plan)[-1])))
+    return out

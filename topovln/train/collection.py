@@ -1,0 +1,140 @@
+"""What DAgger collects with: the collection policy, the worker envs and the TorchRL collector.
+
+The collection policy is the controller policy (Algorithm 1), then ``DaggerMixing`` (the expert's
+action with probability beta), then ``ExpertLocalisation``: while enabled (the offline stage,
+beta = 1), the subgoal index k follows the privileged ``("expert", "k")`` instead of C_high's own
+localisation, so the offline data is the pure expert's (actions and subgoal switching). From the
+first DAgger iteration on it is off and the learner's k decides which subgoal is labelled. beta
+and the flag are registered buffers, shipped to the workers with the weights.
+
+Collector workers are spawned processes, so everything they build comes from module-level
+functions given through ``functools.partial``.
+
+Example:
+    >>> policy, mixing, localisation = build_collection_policy(ccfg, c_high, seed=0)
+    >>> collector = make_collector(config, policy, seeds=[1, 2])
+    >>> mixing.set_beta(0.75); localisation.set_enabled(False); collector.update_policy_weights_()
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.envs import EnvBase, ParallelEnv, SerialEnv
+from torchrl.weight_update import SharedMemWeightSyncScheme
+
+from topovln import keys
+from topovln.envs import EnvPoolConfig, make_batched_env
+from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig, PlanFollowEnv
+from topovln.modules.controller import ControllerConfig, HighLevelController
+from topovln.policies import DaggerMixing, build_controller_policy, dagger_policy
+
+if TYPE_CHECKING:
+    from topovln.train.controller import DaggerConfig
+
+
+class ExpertLocalisation(nn.Module):
+    """``forward(k, expert_k) -> k``: the expert's k while enabled, the controller's otherwise."""
+
+    enabled: torch.Tensor
+
+    def __init__(self, enabled: bool = True):
+        super().__init__()
+        self.register_buffer("enabled", torch.zeros((), dtype=torch.bool))
+        self.set_enabled(enabled)
+
+    def set_enabled(self, enabled: bool) -> None:
+        self.enabled.fill_(bool(enabled))
+
+    def forward(self, k: torch.Tensor, expert_k: torch.Tensor) -> torch.Tensor:
+        if k.shape != expert_k.shape:
+            raise ValueError(
+                f"ExpertLocalisation: {keys.PLAN_K} {tuple(k.shape)} and {EXPERT_K} "
+                f"{tuple(expert_k.shape)} must have the same shape"
+            )
+        return torch.where(self.enabled, expert_k, k)
+
+
+def build_collection_policy(
+    config: ControllerConfig, c_high: nn.Module, seed: int
+) -> tuple[TensorDictSequential, DaggerMixing, ExpertLocalisation]:
+    """The collection policy over ``c_high`` (beta 1, expert localisation on) and its two
+    switches."""
+    mixing, localisation = DaggerMixing(1.0, seed=seed), ExpertLocalisation(True)
+    policy = TensorDictSequential(
+        dagger_policy(build_controller_policy(config, c_high), mixing),
+        TensorDictModule(localisation, in_keys=[keys.PLAN_K, EXPERT_K], out_keys=[keys.PLAN_K]),
+    )
+    return policy, mixing, localisation
+
+
+def collection_policy(config: ControllerConfig, seed: int) -> TensorDictSequential:
+    """A worker's collection policy: its own C_high copy (eval mode: batch norm uses running
+    statistics) and DAgger seed; weights, beta and the flag arrive by weight sync."""
+    return build_collection_policy(config, HighLevelController(config).eval(), seed)[0]
+
+
+def worker_env(scenes: tuple[int, ...], config: PlanFollowConfig, seed: int) -> EnvBase:
+    """One worker's envs: a SerialEnv with one ``PlanFollowEnv`` per house, seeded."""
+    env = make_batched_env(
+        PlanFollowEnv,
+        EnvPoolConfig(scene_seeds=scenes, workers=len(scenes), backend="serial"),
+        config=config,
+    )
+    env.set_seed(seed)
+    return env
+
+
+def worker_scenes(config: DaggerConfig, worker: int) -> tuple[int, ...]:
+    """Houses of ``worker``'s envs: env j gets ``train_scenes[(worker + W * j) % len]``."""
+    w, scenes = max(config.workers, 1), config.train_scenes
+    return tuple(scenes[(worker + w * j) % len(scenes)] for j in range(config.envs_per_worker))
+
+
+def make_collector(
+    config: DaggerConfig, policy: TensorDictSequential, seeds: list[int]
+) -> Collector | MultiSyncCollector:
+    """``config.workers`` collector processes (MultiSyncCollector; worker w seeds its envs and
+    DAgger draws with ``seeds[w]``), or with 0 workers a Collector in this process running
+    ``policy`` itself. Batches are [workers, envs_per_worker, T] (or [envs_per_worker, T])."""
+    n = max(config.workers, 1)
+    if len(seeds) != n:
+        raise ValueError(f"make_collector: {len(seeds)} seeds for {n} workers")
+    envs = [
+        functools.partial(worker_env, worker_scenes(config, w), config.env, seeds[w])
+        for w in range(n)
+    ]
+    # compact_obs drops the ("next", obs) copies: training reads the root observations only.
+    common = dict(frames_per_batch=config.frames_per_batch, total_frames=-1, compact_obs=True)
+    if config.workers == 0:
+        return Collector(envs[0](), policy, auto_register_policy_transforms=False, **common)
+    return MultiSyncCollector(
+        envs,
+        policy=policy,  # used for weight extraction only; workers build theirs
+        policy_factory=[functools.partial(collection_policy, config.controller, s) for s in seeds],
+        weight_sync_schemes={"policy": SharedMemWeightSyncScheme()},
+        cat_results="stack",
+        **common,
+    )
+
+
+def task_envs(
+    config: PlanFollowConfig, scenes: tuple[int, ...], backend: str = "serial"
+) -> SerialEnv | ParallelEnv:
+    """Evaluation envs: one per (house, task kind), in that order, expert labels off; all in
+    this process ("serial") or one process each ("parallel")."""
+    if backend not in ("serial", "parallel"):
+        raise ValueError(f"task_envs: backend={backend!r}: expected 'serial' or 'parallel'")
+    makers = []
+    for scene in scenes:
+        for kind in range(len(TASKS)):
+            probs = tuple(float(i == kind) for i in range(len(TASKS)))
+            cfg = replace(config, task_probs=probs, labels=False)
+            makers.append(functools.partial(PlanFollowEnv, scene_seed=scene, config=cfg))
+    return (ParallelEnv if backend == "parallel" else SerialEnv)(len(makers), makers)

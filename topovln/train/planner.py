@@ -1,0 +1,422 @@
+"""Planner training (CleanRL-style explicit loop): teacher-forced batches of episodes, AdamW with
+linear warm-up and decay, per-epoch validation, atomic checkpoints each epoch, exact resume.
+
+Every epoch: shuffled batches of `batch_size` samples (padded maps, tokens, ground-truth node
+paths); one optimiser step each. Then validation on `val_split`: teacher-forced loss and
+accuracy, and the plans' SR / OS / NE (greedy decoding, plan executed by teleporting to its
+nodes; success = geodesic distance from the last node to the goal < the episode's radius).
+`out_dir/checkpoints/last.pt` is rewritten atomically after every epoch and `best.pt` whenever the
+validation SR (OS for cmtp_ns, which never stops) improves; `resume` continues from such a file
+with the model, optimiser, scheduler, epoch and both RNG states restored, so a resumed run ends
+with the same weights as an uninterrupted one.
+
+Example:
+    >>> cfg = PlannerTrainConfig.preset("cpu")
+    >>> source = DatasetMaps("data/topovln-cpu", dataset_config, cfg.maps_cache)  # doctest: +SKIP
+    >>> summary = train_planner(cfg, source, "runs/planner", seed=0, log=print)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from topovln.data.files import load_vocab
+from topovln.io import atomic_path
+from topovln.modules.features import (
+    FeatureConfig,
+    NodeFeatureExtractor,
+    Views,
+    build_extractor,
+    house_views,
+    pretrain_encoder,
+    save_encoder,
+)
+from topovln.modules.planner import (
+    CMTP,
+    GNNPlanner,
+    PlannerConfig,
+    PlannerInputs,
+    build_planner,
+    param_groups,
+)
+from topovln.train.planner_data import (
+    MAP_KIND_CHOICES,
+    DatasetMaps,
+    PlannerData,
+    load_planner_data,
+    map_kinds,
+)
+from topovln.world import scene_id
+
+CHECKPOINT_FORMAT = 1
+SELECT_CHOICES = ("last", "best")
+
+
+@dataclass(frozen=True)
+class PlannerTrainConfig:
+    """Planner training; `PlannerTrainConfig.preset("cpu" | "paper")`.
+
+    `planner.node_feat_dim` and `planner.vocab_size` are set at training time from the feature
+    extractor and the dataset's vocabulary (the values given here are replaced).
+    """
+
+    # Dataset folder (topovln data build --out DIR).
+    dataset: str = "data/topovln-cpu"
+    # Map store the dataset's maps are read from (built there when missing).
+    maps_cache: str = "cache/maps"
+    # Map kind trained on: "ag", "predefined" or "both" (a sample per episode and kind).
+    map_kind: str = "ag"
+    # The planner (variant: cmtp, cmtp_bce, cmtp_r, cmtp_ns, gnn).
+    planner: PlannerConfig = field(default_factory=lambda: PlannerConfig.preset("paper"))
+    # Node features; the "pretrained" encoder is pretrained first when its file is missing.
+    features: FeatureConfig = field(default_factory=lambda: FeatureConfig.preset("paper"))
+    # Passes over the training samples.
+    epochs: int = 30
+    # Samples per optimiser step (paper: 16).
+    batch_size: int = 16
+    # Peak AdamW learning rate (paper: 2e-5).
+    lr: float = 2e-5
+    # Share of all steps spent warming the learning rate up linearly from 0; it then decays
+    # linearly to 0 (BERT / LXMERT's "warmup linear").
+    warmup_fraction: float = 0.1
+    # AdamW weight decay on all weights but biases and normalisation weights (paper: 0.01).
+    weight_decay: float = 0.01
+    # Gradient norm clip (0 disables).
+    grad_clip: float = 1.0
+    # Split validated on after every epoch.
+    val_split: str = "val_seen"
+    # Which checkpoint `export` copies: "last" (the final epoch) or "best" (best validation SR;
+    # OS for cmtp_ns).
+    select: str = "last"
+    # Where the selected checkpoint is also copied (what evaluation recipes point at); None: none.
+    export: str | None = None
+    # Checkpoint file (a run's checkpoints/last.pt) to resume from; None starts afresh.
+    resume: str | None = None
+    # torch intra-op threads (0 keeps torch's default).
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        def bad(name: str, allowed: str) -> ValueError:
+            return ValueError(f"PlannerTrainConfig.{name}={getattr(self, name)!r}: expected "
+                              f"{allowed}")
+
+        if self.map_kind not in MAP_KIND_CHOICES:
+            raise bad("map_kind", f"one of {MAP_KIND_CHOICES}")
+        if self.select not in SELECT_CHOICES:
+            raise bad("select", f"one of {SELECT_CHOICES}")
+        for name in ("epochs", "batch_size"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
+                raise bad(name, "an integer >= 1")
+        if self.batch_size < 2:
+            raise bad("batch_size", ">= 2 (the GNN's BatchNorm needs two graphs per batch)")
+        if not self.lr > 0:
+            raise bad("lr", "a number > 0")
+        if not 0 <= self.warmup_fraction < 1:
+            raise bad("warmup_fraction", "a fraction in [0, 1)")
+        if self.weight_decay < 0 or self.grad_clip < 0:
+            raise ValueError(f"PlannerTrainConfig: weight_decay={self.weight_decay!r} and "
+                             f"grad_clip={self.grad_clip!r} must be >= 0")
+        if self.val_split not in ("train", "val_seen", "val_unseen", "test"):
+            raise bad("val_split", "a split: train, val_seen, val_unseen or test")
+        if not isinstance(self.threads, int) or self.threads < 0:
+            raise bad("threads", "an integer >= 0")
+
+    @classmethod
+    def preset(cls, name: str) -> PlannerTrainConfig:
+        """ "paper": appendix B.1 (lr 2e-5, batch 16, 1024-d features). "cpu": the cpu planner
+        and features with a higher learning rate (1e-3) and more epochs, because the cpu
+        dataset gives only about 15 steps per epoch."""
+        if name == "paper":
+            return cls()
+        if name == "cpu":
+            return cls(planner=PlannerConfig.preset("cpu"), features=FeatureConfig.preset("cpu"),
+                       epochs=40, lr=1e-3, threads=1)
+        raise ValueError(f"PlannerTrainConfig preset {name!r}: expected 'cpu' or 'paper'")
+
+
+# --- node features ---------------------------------------------------------------------------
+
+
+Log = Callable[[Mapping[str, float], int], None]  # (metrics, step), e.g. Run.log_scalars
+
+
+def pretrain_node_encoder(source: DatasetMaps, config: FeatureConfig, seed: int,
+                          log: Log | None = None) -> dict[str, float]:
+    """Pretrain the node encoder on the dataset's train houses (map nodes + random views) and
+    save it to `config.encoder_path`; val_unseen houses' map nodes are the held-out views."""
+    pano = source.config.sim.pano
+    rng = np.random.default_rng(seed)
+    train_seeds = source.config.house_seeds("train")
+    val_seeds = source.config.house_seeds("val_unseen")
+
+    def views(seeds: tuple[int, ...], extra: int) -> Views | None:
+        parts = []
+        for s in seeds:
+            sid = scene_id(s)
+            nodes = np.concatenate([m.positions for m in source.maps(sid).values()])
+            parts.append(house_views(source.house(sid), nodes, pano, config.min_object_fraction,
+                                     extra, rng))
+        return Views.concat(parts) if parts else None
+
+    start = time.perf_counter()
+    train, val = views(train_seeds, config.extra_views_per_house), views(val_seeds, 0)
+    render_s = time.perf_counter() - start
+    result = pretrain_encoder(config, train, val, seed, log)
+    save_encoder(config.encoder_path, result)
+    return {**result.metrics, "train_views": len(train), "val_views": len(val) if val else 0,
+            "render_s": render_s, "pretrain_s": time.perf_counter() - start - render_s}
+
+
+def node_extractor(config: FeatureConfig, source: DatasetMaps, seed: int, log: Log | None = None
+                   ) -> tuple[NodeFeatureExtractor, dict[str, float] | None]:
+    """The configured extractor, and the pretraining metrics when the pretrained encoder's file
+    was missing and it was pretrained first (logged with the prefix "features/")."""
+    metrics = None
+    if config.backbone == "pretrained" and not Path(config.encoder_path).is_file():
+        prefixed = None if log is None else (
+            lambda values, step: log({f"features/{k}": v for k, v in values.items()}, step))
+        metrics = pretrain_node_encoder(source, config, seed, prefixed)
+    return build_extractor(config), metrics
+
+
+# --- steps -----------------------------------------------------------------------------------
+
+
+def warmup_linear(warmup: int, total: int) -> Callable[[int], float]:
+    """LR factor: 0 -> 1 over `warmup` steps, then 1 -> 0 at step `total`."""
+
+    def factor(step: int) -> float:
+        if step < warmup:
+            return (step + 1) / warmup
+        return max(0.0, (total - step) / max(total - warmup, 1))
+
+    return factor
+
+
+def stop_aware(variant: str) -> bool:
+    """Whether the variant decides when to stop (cmtp_ns runs max_steps and has no SR / NE)."""
+    return variant != "cmtp_ns"
+
+
+@torch.no_grad()
+def predict_plans(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int,
+                  max_steps: int | None = None) -> list[np.ndarray]:
+    """The model's plan (node ids, start first) for every sample, in sample order."""
+    was_training = model.training
+    model.eval()
+    plans: list[np.ndarray] = [np.zeros(0, np.int64)] * len(data)
+    for rows, batch in data.batches(batch_size):
+        nodes, length = model.plan(PlannerInputs.from_tensordict(batch), max_steps)
+        for r, p, n in zip(rows, nodes.numpy(), length.numpy(), strict=True):
+            plans[int(r)] = p[:n].copy()
+    model.train(was_training)
+    return plans
+
+
+def plan_outcomes(data: PlannerData, plans: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """Per sample: "ne" (geodesic metres, last node to goal), "sr" and "os" (0/1, within the
+    episode's goal radius at the last / at any plan node)."""
+    ne, sr, os_ = [], [], []
+    for row, plan in enumerate(plans):
+        dist = data.goal_distance(row, plan)
+        radius = data.samples[row].episode.goal_radius
+        ne.append(dist[-1])
+        sr.append(float(dist[-1] < radius))
+        os_.append(float((dist < radius).any()))
+    return {"ne": np.array(ne), "sr": np.array(sr), "os": np.array(os_)}
+
+
+@torch.no_grad()
+def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> dict[str, float]:
+    """Teacher-forced loss / accuracy (sample-weighted batch means) and plan SR / OS / NE."""
+    was_training = model.training
+    model.eval()
+    loss = acc = 0.0
+    for rows, batch in data.batches(batch_size):
+        out = model.forward_teacher_forced(batch)
+        loss += float(out.loss) * len(rows)
+        acc += float(out.accuracy) * len(rows)
+    model.train(was_training)
+    outcome = plan_outcomes(data, predict_plans(model, data, batch_size))
+    return {"loss": loss / len(data), "accuracy": acc / len(data),
+            **{k: float(v.mean()) for k, v in outcome.items()}}
+
+
+# --- checkpoints -----------------------------------------------------------------------------
+
+
+def save_planner_checkpoint(path: str | os.PathLike[str], state: dict[str, Any]) -> Path:
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+    return path
+
+
+def read_planner_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A planner checkpoint's contents; a missing or foreign file raises naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such planner checkpoint")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated or foreign file
+        raise ValueError(f"{path}: not a topovln planner checkpoint ({e})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a topovln planner checkpoint (format "
+                         f"{CHECKPOINT_FORMAT})")
+    return state
+
+
+def _tuples(cls: type, data: dict[str, Any]) -> Any:
+    """A frozen config dataclass from its asdict() form (lists back to tuples)."""
+    names = {f.name for f in fields(cls)}
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()
+                  if k in names})
+
+
+def load_planner(path: str | os.PathLike[str]
+                 ) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
+    """(model in eval mode, its planner config, its feature config, checkpoint metadata:
+    "feature_digest", "map_kind", "epoch", "history")."""
+    state = read_planner_checkpoint(path)
+    pcfg = _tuples(PlannerConfig, state["planner_config"])
+    fcfg = _tuples(FeatureConfig, state["features"])
+    model = build_planner(pcfg)
+    model.load_state_dict(state["model"])
+    meta = {k: state[k] for k in ("feature_digest", "map_kind", "epoch", "history")}
+    return model.eval(), pcfg, fcfg, meta
+
+
+# --- the loop --------------------------------------------------------------------------------
+
+
+def train_planner(config: PlannerTrainConfig, source: DatasetMaps, out_dir: str | os.PathLike[str],
+                  seed: int, log: Log | None = None) -> dict[str, Any]:
+    """Train the configured planner on `source` (the dataset folder config.dataset), writing
+    checkpoints under `out_dir/checkpoints`; `log(metrics, step)` receives per-step and
+    per-epoch metrics. Returns the summary (final and best validation metrics, timings, data
+    counts, and the encoder pretraining metrics when it ran)."""
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    log = log or (lambda values, step: None)
+    extractor, pretrained = node_extractor(config.features, source, seed, log)
+    vocab = load_vocab(config.dataset)
+    pcfg = replace(config.planner, node_feat_dim=extractor.dim, vocab_size=len(vocab.words))
+    kinds = map_kinds(config.map_kind)
+    load = time.perf_counter()
+    cache = config.features.cache_dir
+    train = load_planner_data(source, "train", kinds, extractor, cache, pcfg.max_instr_len,
+                              pcfg.n_traj_positions)
+    val = load_planner_data(source, config.val_split, kinds, extractor, cache,
+                            pcfg.max_instr_len, pcfg.n_traj_positions)
+    load_s = time.perf_counter() - load
+
+    model = build_planner(pcfg, seed)
+    opt = torch.optim.AdamW(param_groups(model, config.weight_decay), lr=config.lr)
+    steps_per_epoch = math.ceil(len(train) / config.batch_size)
+    if len(train) > 1 and len(train) % config.batch_size == 1:
+        steps_per_epoch -= 1  # the last sample joins the batch before
+    total = config.epochs * steps_per_epoch
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, warmup_linear(max(1, round(config.warmup_fraction * total)), total))
+    rng = np.random.default_rng(seed)
+    history: list[dict[str, float]] = []
+    first_epoch = 0
+    if config.resume is not None:
+        state = read_planner_checkpoint(config.resume)
+        if state["planner_config"] != asdict(pcfg) or state["feature_digest"] != extractor.digest:
+            raise ValueError(f"{config.resume}: checkpoint was trained with another planner "
+                             "config or other node features than this recipe")
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        history = list(state["history"])
+        first_epoch = state["epoch"] + 1
+
+    key = "sr" if stop_aware(pcfg.variant) else "os"
+    ckpt_dir = Path(out_dir) / "checkpoints"
+    step = first_epoch * steps_per_epoch
+    train_time = 0.0
+    for epoch in range(first_epoch, config.epochs):
+        model.train()
+        t0 = time.perf_counter()
+        loss_sum = acc_sum = 0.0
+        for rows, batch in train.batches(config.batch_size, rng):
+            out = model.forward_teacher_forced(batch)
+            opt.zero_grad()
+            out.loss.backward()
+            if config.grad_clip:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
+            opt.step()
+            sched.step()
+            step += 1
+            loss, acc = float(out.loss.detach()), float(out.accuracy)
+            loss_sum += loss * len(rows)
+            acc_sum += acc * len(rows)
+            log({"train/loss": loss, "train/accuracy": acc,
+                             "train/lr": sched.get_last_lr()[0]}, step)
+        epoch_s = time.perf_counter() - t0
+        train_time += epoch_s
+        metrics = {"epoch": epoch, "train_loss": loss_sum / len(train),
+                   "train_accuracy": acc_sum / len(train), "epoch_s": epoch_s,
+                   **{f"val_{k}": v for k, v in validate(model, val, config.batch_size).items()}}
+        history.append(metrics)
+        log({f"epoch/{k}": v for k, v in metrics.items() if k != "epoch"}, epoch)
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "planner_config": asdict(pcfg),
+            "features": asdict(config.features),
+            "feature_digest": extractor.digest,
+            "map_kind": config.map_kind,
+            "dataset": str(config.dataset),
+            "epoch": epoch,
+            "model": model.state_dict(),
+            "optimizer": opt.state_dict(),
+            "scheduler": sched.state_dict(),
+            "numpy_rng": rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "history": history,
+        }
+        save_planner_checkpoint(ckpt_dir / "last.pt", state)
+        if metrics[f"val_{key}"] >= max(h[f"val_{key}"] for h in history):
+            save_planner_checkpoint(ckpt_dir / "best.pt", state)
+
+    if not history:
+        raise ValueError(f"train_planner: nothing to do (resumed at epoch {first_epoch}, "
+                         f"epochs={config.epochs})")
+    best = max(history, key=lambda h: (h[f"val_{key}"], h["epoch"]))
+    chosen = ckpt_dir / ("best.pt" if config.select == "best" else "last.pt")
+    if config.export is not None:
+        with atomic_path(config.export) as tmp:
+            shutil.copyfile(chosen, tmp)
+    final = history[-1]
+    return {
+        "variant": pcfg.variant,
+        "map_kind": config.map_kind,
+        "train_samples": len(train),
+        "val_samples": len(val),
+        **{f"skipped_train_{k}": v for k, v in train.skipped.items()},
+        **{f"final_{k}": v for k, v in final.items() if k != "epoch"},
+        "best_epoch": best["epoch"],
+        f"best_val_{key}": best[f"val_{key}"],
+        "checkpoint": str(chosen),
+        "export": config.export,
+        "data_load_s": load_s,
+        "train_s": train_time,
+        "train_samples_per_s": len(train) * len(history) / max(train_time, 1e-9)
+        if first_epoch == 0 else None,
+        "feature_digest": extractor.digest,
+        **{f"features_{k}": v for k, v in (pretrained or {}).items()},
+    }
