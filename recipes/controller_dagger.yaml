@@ -13,15 +13,16 @@ workers: 2
 envs_per_worker: 3
 frames_per_batch: 240
 offline_samples: 24000
-iterations: 3
+iterations: 4
 samples_per_iteration: 6000
 beta_decay: 0.75
-offline_epochs: 3
+offline_epochs: 4
 epochs: 1
 batch_size: 64
 lr: 0.001
-buffer_size: 40000
-eval_episodes: 4
+buffer_size: 48000
+eval_episodes: 3
+torch_threads: 1
 env:
   maps_dir: cache/maps-32x96
   task_probs: [0.2, 0.4, 0.4]     # pointgoal, ag, predefined

@@ -15,3 +15,4 @@ rollouts:
 stages:
   - recipe: recipes/maps.yaml
     overrides: ["scene_seeds=[0,1]"]
+  - recipe: recipes/dataset.yaml

@@ -43,7 +43,9 @@ def plan_config(tmp_path_factory) -> PlanFollowConfig:
     return PlanFollowConfig(
         nav=NavEnvConfig(sim=SimConfig(pano=PanoramaConfig(height=16, width=48)), max_steps=150),
         maps_dir=str(maps_dir),
-        maps=MapsConfig(exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)),
+        maps=MapsConfig(
+            exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)
+        ),
         min_hops=1,
     )
 
@@ -68,8 +70,10 @@ def expert_policy(td):
 
 def test_specs_alone_and_in_a_parallel_env(env, plan_config):
     check_env_specs(env, seed=0)
-    makers = [functools.partial(PlanFollowEnv, scene_seed=SCENE, config=plan_config, seed=s)
-              for s in (1, 2)]
+    makers = [
+        functools.partial(PlanFollowEnv, scene_seed=SCENE, config=plan_config, seed=s)
+        for s in (1, 2)
+    ]
     penv = ParallelEnv(2, makers)
     try:
         check_env_specs(penv, seed=0)
@@ -91,8 +95,9 @@ def test_map_plans_follow_graph_paths(env, plan_config, task):
         assert 2 <= length <= 12 and td[TASK_KIND].item() == TASKS.index(task)
         assert all(graph.has_edge(a, b) for a, b in zip(nodes[:-1], nodes[1:], strict=True))
         assert td[TASK_PLAN_NODES][length:].eq(-1).all()
-        np.testing.assert_allclose(td[TASK_PLAN_POSITIONS][:length].numpy(),
-                                   topo.positions[nodes], atol=1e-5)
+        np.testing.assert_allclose(
+            td[TASK_PLAN_POSITIONS][:length].numpy(), topo.positions[nodes], atol=1e-5
+        )
         pano = topo.node_pano(plan_config.depth_scale)[nodes]
         torch.testing.assert_close(td[keys.PLAN_PANO][:length], torch.from_numpy(pano))
         assert td[keys.PLAN_PANO][length:].eq(0).all()
@@ -154,10 +159,10 @@ def test_the_expert_follows_plans_to_success(env, plan_config, task):
         last = traj[-1]
         length = last[keys.PLAN_LENGTH].item()
         assert last["next", keys.DONE].item() and last[keys.ACTION].item() == Action.STOP
-        assert last["next", *metric_key("success")].item() == 1.0
-        assert last["next", *metric_key("distance_to_goal")].item() <= 1.0
-        assert last["next", *metric_key("nodes_reached")].item() >= length - 2
-        assert last["next", *metric_key("steps")].item() == len(traj)
+        assert last["next"][metric_key("success")].item() == 1.0
+        assert last["next"][metric_key("distance_to_goal")].item() <= 1.0
+        assert last["next"][metric_key("nodes_reached")].item() >= length - 2
+        assert last["next"][metric_key("steps")].item() == len(traj)
         assert (traj[keys.EXPERT_RHO] <= 1.0 + 1e-5).all()
         # Labels refer to the carried k; frames of a finished plan have no label.
         k = traj[keys.PLAN_K].squeeze(-1)
@@ -180,6 +185,21 @@ def test_carries_the_controller_state_and_checks_it(env, plan_config):
     td[keys.PLAN_K] = torch.tensor([0])
     with pytest.raises(ValueError, match=r"\('plan', 'k'\)=0 must be in 1\.\."):
         env.step(td)
+
+
+def test_turn_reversals_count_as_oscillations(env, plan_config):
+    env.task_config = only(plan_config, "ag")
+    td = env.reset()
+    for action in (Action.TURN_LEFT, Action.TURN_RIGHT, Action.TURN_RIGHT, Action.TURN_LEFT):
+        td[keys.ACTION] = torch.tensor(action)
+        td = env.step(td)["next"]
+    assert td[metric_key("oscillations")].item() == 2
+    assert td[metric_key("path_length")].item() == 0 and td[metric_key("steps")].item() == 4
+    # Forward, about-turn (12 x 15 degrees), forward: one reversal of travel direction.
+    for action in [Action.FORWARD] + [Action.TURN_LEFT] * 12 + [Action.FORWARD]:
+        td[keys.ACTION] = torch.tensor(action)
+        td = env.step(td)["next"]
+    assert td[metric_key("reversals")].item() == 1
 
 
 def test_stop_far_from_the_goal_fails_and_counts_metrics(env, plan_config):

@@ -78,8 +78,10 @@ def test_bootstrap_is_seeded_and_covers_the_mean():
 
 
 def test_summarize_reports_means_intervals_and_dropped_metrics():
-    eps = [EpisodeMetrics(ne=d, sr=float(d < 3), os=1.0, spl=0.5, ndtw=0.5, sdtw=0.2,
-                          path_length=4.0) for d in (1.0, 2.0, 5.0, 7.0)]
+    eps = [
+        EpisodeMetrics(ne=d, sr=float(d < 3), os=1.0, spl=0.5, ndtw=0.5, sdtw=0.2, path_length=4.0)
+        for d in (1.0, 2.0, 5.0, 7.0)
+    ]
     out = summarize(eps, np.random.default_rng(0), resamples=200)
     assert out["episodes"] == 4 and out["sr"] == 0.5 and out["ne"] == 3.75
     assert out["sr_ci"] == list(wilson_interval(2, 4))

@@ -28,16 +28,36 @@ def tiny_dagger(tmp_path_factory) -> DaggerConfig:
     env = PlanFollowConfig(
         nav=NavEnvConfig(sim=SimConfig(pano=PanoramaConfig(height=16, width=48)), max_steps=60),
         maps_dir=str(tmp_path_factory.getbasetemp() / "plan-follow-maps"),
-        maps=MapsConfig(exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)),
+        maps=MapsConfig(
+            exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)
+        ),
         min_hops=1,
     )
     controller = ControllerConfig.preset(
-        "cpu", pano_height=16, pano_width=48, conv_channels=(8, 8, 8, 8), embed_dim=32,
-        classifier_hidden=(32,), regressor_hidden=(32,),
+        "cpu",
+        pano_height=16,
+        pano_width=48,
+        conv_channels=(8, 8, 8, 8),
+        embed_dim=32,
+        classifier_hidden=(32,),
+        regressor_hidden=(32,),
     )
     return DaggerConfig(
-        controller=controller, env=env, train_scenes=(3,), eval_scenes=(3,), workers=0,
-        envs_per_worker=2, frames_per_batch=40, offline_samples=60, iterations=1,
-        samples_per_iteration=40, offline_epochs=1, epochs=1, batch_size=16, buffer_size=80,
-        eval_episodes=1, fresh_samples=20, torch_threads=1,
+        controller=controller,
+        env=env,
+        train_scenes=(3,),
+        eval_scenes=(3,),
+        workers=0,
+        envs_per_worker=2,
+        frames_per_batch=40,
+        offline_samples=60,
+        iterations=1,
+        samples_per_iteration=40,
+        offline_epochs=1,
+        epochs=1,
+        batch_size=16,
+        buffer_size=80,
+        eval_episodes=1,
+        fresh_samples=20,
+        torch_threads=1,
     )

@@ -15,8 +15,7 @@ def stored(state_dir, config):
     return buffer.storage[: len(buffer)].to_tensordict()
 
 
-def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp_path,
-                                                                  monkeypatch):
+def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp_path, monkeypatch):
     cfg = tiny_dagger
     real = dagger._train_epochs
     calls = []
@@ -57,10 +56,20 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp
     assert load_checkpoint(tmp_path)["iteration"] == 2
 
     record = result.history[1]
-    for key in ("frames", "collect_fps", "train_loss", "train_phi_accuracy",
-                "train_rho_abs_error", "train_samples_per_s", "fresh_phi_accuracy",
-                "eval_success", "eval_success_pointgoal", "eval_success_ag",
-                "eval_success_predefined", "buffer_len"):
+    for key in (
+        "frames",
+        "collect_fps",
+        "train_loss",
+        "train_phi_accuracy",
+        "train_rho_abs_error",
+        "train_samples_per_s",
+        "fresh_phi_accuracy",
+        "eval_success",
+        "eval_success_pointgoal",
+        "eval_success_ag",
+        "eval_success_predefined",
+        "buffer_len",
+    ):
         assert key in record, key
     assert record["samples"] == cfg.samples_per_iteration
     config, c_high = load_controller(result.controller_path)

@@ -10,7 +10,7 @@ from topovln import keys
 from topovln.envs.plan_follow import EXPERT_K, EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
 from topovln.modules.controller import HighLevelController
 from topovln.train.collection import build_collection_policy, worker_scenes
-from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
+from topovln.train.samples import TRAJ_IDS, frames_to_samples, make_buffer, repeats, sample_inputs
 
 H, W, KMAX, SCALE = 4, 24, 5, 15.0
 
@@ -32,6 +32,8 @@ def frames(subgoal: list[int], phi: list[int]) -> TensorDict:
             EXPERT_SUBGOAL: torch.tensor(subgoal),
             TASK_KIND: torch.ones(n, 1, dtype=torch.int64),
             TASK_SCENE: torch.full((n, 1), 7),
+            keys.STATE_POSITION: torch.arange(2 * n, dtype=torch.float32).reshape(n, 2),
+            TRAJ_IDS: torch.zeros(n, dtype=torch.int64),
         },
         batch_size=[n],
     )
@@ -54,8 +56,20 @@ def test_samples_hold_the_triple_the_labels_refer_to():
     # RGB is stored exactly, depth as float16 already scaled.
     src = frames([1, 3, 2, 4], [5, -1, 7, 9]).reshape(-1)
     assert torch.equal(s["o_curr", "rgb"], src[keys.OBS_RGB][[0, 2, 3]])
-    torch.testing.assert_close(o_curr[..., 3], torch.full((3, H, W), 3.0 / SCALE), atol=1e-3,
-                               rtol=0)
+    torch.testing.assert_close(
+        o_curr[..., 3], torch.full((3, H, W), 3.0 / SCALE), atol=1e-3, rtol=0
+    )
+
+
+def test_repeated_states_are_dropped():
+    td = frames(subgoal=[1, 1, 1, 2, 2, 2], phi=[1, 2, 3, 4, 5, 6])  # [2, 3]: time last
+    td[keys.STATE_POSITION][0, 1] = td[keys.STATE_POSITION][0, 0]  # a turn: repeat
+    td[keys.STATE_POSITION][1, 1] = td[keys.STATE_POSITION][1, 0]
+    td[EXPERT_SUBGOAL][1, 1] = 3  # ...but k changed: a new sample
+    td[keys.STATE_POSITION][0, 2] = td[keys.STATE_POSITION][0, 1]
+    td[TRAJ_IDS][0, 2] = 1  # ...but a new episode: a new sample
+    assert repeats(td).tolist() == [[False, True, False], [False, False, False]]
+    assert frames_to_samples(td, SCALE, 0)["phi"].tolist() == [1, 3, 4, 5, 6]
 
 
 def test_buffer_survives_dump_and_load_and_overwrites_the_oldest(tmp_path):
@@ -90,6 +104,7 @@ def test_collection_policy_switches_ship_as_weights(tiny_dagger):
 def test_houses_are_dealt_round_robin(tiny_dagger):
     from dataclasses import replace
 
-    cfg = replace(tiny_dagger, train_scenes=(0, 1, 2, 3, 4), workers=2, envs_per_worker=3,
-                  frames_per_batch=40)
+    cfg = replace(
+        tiny_dagger, train_scenes=(0, 1, 2, 3, 4), workers=2, envs_per_worker=3, frames_per_batch=40
+    )
     assert worker_scenes(cfg, 0) == (0, 2, 4) and worker_scenes(cfg, 1) == (1, 3, 0)

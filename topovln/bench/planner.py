@@ -44,8 +44,9 @@ def _timed(fn: Callable[[], object], repeats: int) -> float:
     return (time.perf_counter() - start) / repeats
 
 
-def _train_step_times(cfg: PlannerConfig, data: PlannerData, batch_size: int, steps: int,
-                      seed: int) -> dict[str, float]:
+def _train_step_times(
+    cfg: PlannerConfig, data: PlannerData, batch_size: int, steps: int, seed: int
+) -> dict[str, float]:
     """Mean forward, backward and whole-step (with AdamW) milliseconds over `steps` steps."""
     model = build_planner(cfg, seed).train()
     opt = torch.optim.AdamW(param_groups(model, 0.01), lr=1e-4)
@@ -63,12 +64,17 @@ def _train_step_times(cfg: PlannerConfig, data: PlannerData, batch_size: int, st
         t3 = time.perf_counter()
         if i:
             fwd, bwd, total = fwd + t1 - t0, bwd + t2 - t1, total + t3 - t0
-    return {"forward_ms": 1e3 * fwd / steps, "backward_ms": 1e3 * bwd / steps,
-            "step_ms": 1e3 * total / steps, "samples_per_s": batch_size * steps / total}
+    return {
+        "forward_ms": 1e3 * fwd / steps,
+        "backward_ms": 1e3 * bwd / steps,
+        "step_ms": 1e3 * total / steps,
+        "samples_per_s": batch_size * steps / total,
+    }
 
 
-def _decode_ms_per_step(cfg: PlannerConfig, data: PlannerData, batch_size: int, seed: int,
-                        repeats: int) -> float:
+def _decode_ms_per_step(
+    cfg: PlannerConfig, data: PlannerData, batch_size: int, seed: int, repeats: int
+) -> float:
     """Milliseconds per greedy decoding step of CMTP-NS (every plan runs max_steps steps)."""
     model = build_planner(replace(cfg, variant="cmtp_ns"), seed).eval()
     inputs = PlannerInputs.from_tensordict(data.collate(range(batch_size)))
@@ -77,8 +83,9 @@ def _decode_ms_per_step(cfg: PlannerConfig, data: PlannerData, batch_size: int, 
 
 def _data(topo, grid, sid: str, feat_dim: int, n: int, seed: int) -> PlannerData:
     rng = np.random.default_rng(seed)
-    episodes = synthetic_episodes({"ag": topo}, grid, sid, n, rng, Vocab.build(WORDS), 1,
-                                  DatasetConfig(), words=(30, 50))
+    episodes = synthetic_episodes(
+        {"ag": topo}, grid, sid, n, rng, Vocab.build(WORDS), 1, DatasetConfig(), words=(30, 50)
+    )
     samples, _ = episode_samples(episodes, ("ag",), max_tokens=128)
     feat = torch.from_numpy(rng.normal(size=(topo.num_nodes, feat_dim)).astype(np.float32))
     return PlannerData(samples, {(sid, "ag"): MapTensors.of(topo, feat)}, {sid: grid})
@@ -95,16 +102,20 @@ def bench_planner(scene_seed: int = 0, preset: str = "cpu", seed: int = 0) -> di
     path_nodes = [len(s.path) for s in data.samples]
     steps = 8 if preset == "cpu" else 3
     out: dict = {
-        "device": "cpu", "torch_threads": torch.get_num_threads(), "scene_seed": scene_seed,
-        "map_nodes": topo.num_nodes, "map_edges": len(topo.edges),
+        "device": "cpu",
+        "torch_threads": torch.get_num_threads(),
+        "scene_seed": scene_seed,
+        "map_nodes": topo.num_nodes,
+        "map_edges": len(topo.edges),
         "path_nodes_mean": float(np.mean(path_nodes)),
         "instruction_tokens_mean": float(np.mean([len(s.tokens) for s in data.samples])),
     }
     block = {
         "batch": BATCH,
         "cmtp_train": _train_step_times(cfg, data, BATCH, steps, seed),
-        "gnn_train": _train_step_times(PlannerConfig.preset(preset, variant="gnn"), data, BATCH,
-                                       steps, seed),
+        "gnn_train": _train_step_times(
+            PlannerConfig.preset(preset, variant="gnn"), data, BATCH, steps, seed
+        ),
         "decode_ms_per_step_batch16": _decode_ms_per_step(cfg, data, BATCH, seed, 2),
         "decode_ms_per_step_batch1": _decode_ms_per_step(cfg, data, 1, seed, 3),
     }
@@ -112,8 +123,10 @@ def bench_planner(scene_seed: int = 0, preset: str = "cpu", seed: int = 0) -> di
     if preset == "cpu":
         paper = PlannerConfig.preset("paper")
         paper_data = _data(topo, grid, sid, paper.node_feat_dim, 2 * PAPER_BATCH, seed)
-        out["paper"] = {"batch": PAPER_BATCH,
-                        "cmtp_train": _train_step_times(paper, paper_data, PAPER_BATCH, 2, seed)}
+        out["paper"] = {
+            "batch": PAPER_BATCH,
+            "cmtp_train": _train_step_times(paper, paper_data, PAPER_BATCH, 2, seed),
+        }
     return _rounded(out)
 
 

@@ -31,7 +31,8 @@ Privileged entries (never a policy input):
   env), plan node positions and map node ids.
 - ``("metrics", ...)``: running episode metrics (float32 scalars): success (the agent stopped
   within ``success_radius`` of the final node), steps, path_length, collisions, oscillations
-  (a turn right after the opposite turn), premature_advances (a subgoal consumed while farther
+  (a turn right after the opposite turn), reversals (a FORWARD more than 90 degrees away from the
+  previous FORWARD: back-and-forth travel), premature_advances (a subgoal consumed while farther
   than ``premature_radius`` from it), nodes_reached, shortest_path (geodesic start to final node
   at reset) and distance_to_goal (geodesic, at reset and again when the episode ends). Read them
   at the ``done`` step of a rollout.
@@ -65,7 +66,7 @@ from topovln.expert.planner import SNAP_RADIUS
 from topovln.maps import MapsConfig, MapStore
 from topovln.sim import Action, AgentState
 from topovln.world import House, scene_id
-from topovln.world.geometry import N_SECTORS, yaw_to_sector
+from topovln.world.geometry import N_SECTORS, sector_distance, yaw_to_sector
 
 TASKS = ("pointgoal", "ag", "predefined")
 
@@ -83,6 +84,7 @@ METRICS = (
     "path_length",
     "collisions",
     "oscillations",
+    "reversals",
     "premature_advances",
     "nodes_reached",
     "shortest_path",
@@ -193,6 +195,7 @@ class _Episode:
     reached: set[int] = field(default_factory=set)
     metrics: dict[str, float] = field(default_factory=lambda: dict.fromkeys(METRICS, 0.0))
     last_action: Action | None = None
+    last_forward: int | None = None  # heading sector of the last FORWARD
 
     @property
     def length(self) -> int:
@@ -386,6 +389,14 @@ class PlanFollowEnv(NavEnv):
         if ep.last_action is not None and _TURNS.get(action) == ep.last_action:
             m["oscillations"] += 1
         ep.last_action = action
+        if action == Action.FORWARD:
+            sector = yaw_to_sector(self.state.heading)
+            if (
+                ep.last_forward is not None
+                and sector_distance(sector, ep.last_forward) > N_SECTORS // 4
+            ):
+                m["reversals"] += 1
+            ep.last_forward = sector
         stop = action == Action.STOP
         if stop or self._steps >= cfg.nav.max_steps:
             m["distance_to_goal"] = self.grid.geodesic_distance(

@@ -9,10 +9,11 @@ each setting.
 The run directory receives ``results.json`` (a list of rows, one per (setting, map, split):
 ``setting``, ``map`` (pointgoal / ag / predefined), ``split`` (seen / unseen), ``success``
 (fraction), ``success_ci`` ([low, high], Wilson 95%), ``episodes``, ``spl`` and the means of the
-diagnostics ``oscillations``, ``premature_advances``, ``collisions``, ``steps``,
-``path_length``, ``distance_to_goal`` and ``progress`` (plan nodes reached / nodes after the
-start)), ``table.md`` (Table 2's layout: success in percent, seen / unseen) and
-``episodes/*.png`` (top-down trajectory over the plan, and panoramas with the chosen direction).
+diagnostics ``oscillations``, ``reversals``, ``premature_advances``, ``collisions``, ``steps``,
+``path_length``, ``distance_to_goal``, ``shortest_path`` (of the task) and ``progress`` (plan
+nodes reached / nodes after the start)), ``table.md`` (Table 2's layout: success in percent,
+seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and panoramas with the
+chosen direction).
 
 Example:
     >>> cfg = ControllerEvalConfig(checkpoint="runs/controller_dagger-.../controller.pt")
@@ -29,13 +30,16 @@ from typing import Any, Literal
 
 import cv2
 import numpy as np
+from tensordict.nn import TensorDictModule, TensorDictSequential
 
-from topovln.envs.plan_follow import TASKS, PlanFollowConfig
+from topovln import keys
+from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
 from topovln.evaluate.metrics import spl, wilson_interval
 from topovln.io import atomic_write_text
+from topovln.modules.controller import ControllerConfig, HighLevelController
 from topovln.policies import build_controller_policy
 from topovln.train.checkpoint import load_controller
-from topovln.train.collection import task_envs
+from topovln.train.collection import ExpertLocalisation, task_envs
 from topovln.train.controller import DaggerConfig
 from topovln.train.rollouts import EpisodeResult, run_episodes
 from topovln.viz import TopDownCanvas, draw_house
@@ -46,11 +50,13 @@ SPLITS = ("seen", "unseen")
 MAP_LABELS = {"pointgoal": "Pointgoal", "ag": "AG", "predefined": "Predefined"}
 DIAGNOSTICS = (
     "oscillations",
+    "reversals",
     "premature_advances",
     "collisions",
     "steps",
     "path_length",
     "distance_to_goal",
+    "shortest_path",
 )
 
 
@@ -77,6 +83,9 @@ class ControllerEvalConfig:
     """Bias settings; null is "unbiased"."""
     localisation_threshold: float | None = None
     """Override of the localisation threshold d (m); null keeps the trained controller's."""
+    oracle_localisation: bool = False
+    """Diagnostics: replace C_high's localisation by the privileged one (k = the first plan node
+    not reached yet), so failures come from the waypoint directions alone."""
     backend: Literal["serial", "parallel"] = "parallel"
     """One process per (house, task) env (ParallelEnv), or all in this process (SerialEnv)."""
     pictures: int = 1
@@ -125,7 +134,9 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
         env = task_envs(config.env, scenes, config.backend)
         try:
             for sigma2 in config.sigma2s:
-                policy = build_controller_policy(replace(ctrl_cfg, sigma2=sigma2), c_high)
+                policy = controller_policy(
+                    replace(ctrl_cfg, sigma2=sigma2), c_high, config.oracle_localisation
+                )
                 env.set_seed(seed)
                 results = run_episodes(env, policy, config.episodes, record=config.pictures)
                 rows += summarize(results, setting_name(sigma2), split)
@@ -135,6 +146,21 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
     atomic_write_text(out_dir / "table.md", results_table(rows))
     return rows
+
+
+def controller_policy(
+    config: ControllerConfig, c_high: HighLevelController, oracle_localisation: bool
+) -> TensorDictSequential:
+    """The controller policy; with ``oracle_localisation`` its k comes from ``("expert", "k")``
+    before each step and C_high never consumes a subgoal itself (max_advances = 0)."""
+    if not oracle_localisation:
+        return build_controller_policy(config, c_high)
+    return TensorDictSequential(
+        TensorDictModule(
+            ExpertLocalisation(True), in_keys=[keys.PLAN_K, EXPERT_K], out_keys=[keys.PLAN_K]
+        ),
+        build_controller_policy(replace(config, max_advances=0), c_high),
+    )
 
 
 def summarize(results: list[EpisodeResult], setting: str, split: str) -> list[dict[str, Any]]:

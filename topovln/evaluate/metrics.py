@@ -51,8 +51,9 @@ def dtw(query: np.ndarray | Sequence, reference: np.ndarray | Sequence) -> float
     return float(acc[-1, -1])
 
 
-def ndtw(query: np.ndarray | Sequence, reference: np.ndarray | Sequence,
-         threshold: float = DTW_THRESHOLD) -> float:
+def ndtw(
+    query: np.ndarray | Sequence, reference: np.ndarray | Sequence, threshold: float = DTW_THRESHOLD
+) -> float:
     """Normalised DTW: exp(-DTW / (|reference| * threshold))."""
     n_ref = len(np.asarray(reference, dtype=np.float64).reshape(-1, 2))
     return math.exp(-dtw(query, reference) / (n_ref * threshold))
@@ -84,15 +85,23 @@ def episode_metrics(
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     dist = np.asarray(goal_distances, dtype=np.float64)
     if len(dist) != len(positions) or not len(dist):
-        raise ValueError(f"episode_metrics: {len(positions)} positions but {len(dist)} goal "
-                         "distances (need one per position, at least one)")
+        raise ValueError(
+            f"episode_metrics: {len(positions)} positions but {len(dist)} goal "
+            "distances (need one per position, at least one)"
+        )
     ne = float(dist[-1])
     success = ne < radius
     length = path_length(positions)
     nd = ndtw(positions, reference)
-    return EpisodeMetrics(ne=ne, sr=float(success), os=float((dist < radius).any()),
-                          spl=spl(success, shortest, length), ndtw=nd, sdtw=float(success) * nd,
-                          path_length=length)
+    return EpisodeMetrics(
+        ne=ne,
+        sr=float(success),
+        os=float((dist < radius).any()),
+        spl=spl(success, shortest, length),
+        ndtw=nd,
+        sdtw=float(success) * nd,
+        path_length=length,
+    )
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -103,16 +112,26 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     return float(ci.low), float(ci.high)
 
 
-def bootstrap_interval(values: np.ndarray | Sequence[float], rng: np.random.Generator,
-                       confidence: float = 0.95, resamples: int = 2000) -> tuple[float, float]:
+def bootstrap_interval(
+    values: np.ndarray | Sequence[float],
+    rng: np.random.Generator,
+    confidence: float = 0.95,
+    resamples: int = 2000,
+) -> tuple[float, float]:
     """Percentile bootstrap interval of the mean of `values` (a single value gives a point)."""
     v = np.asarray(values, dtype=np.float64)
     if not len(v):
         raise ValueError("bootstrap_interval: no values")
     if len(v) == 1 or np.all(v == v[0]):
         return float(v.mean()), float(v.mean())
-    res = stats.bootstrap((v,), np.mean, n_resamples=resamples, confidence_level=confidence,
-                          method="percentile", rng=rng)
+    res = stats.bootstrap(
+        (v,),
+        np.mean,
+        n_resamples=resamples,
+        confidence_level=confidence,
+        method="percentile",
+        rng=rng,
+    )
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 

@@ -14,7 +14,8 @@ The output folder receives `results.json` (a list of rows: `model`, `variant`, `
 for drawing (topovln.viz.attention).
 
 Example:
-    >>> result = evaluate_planners(PlannerEvalConfig(models=(...,)), source, "runs/eval", 0)  # doctest: +SKIP
+    >>> config = PlannerEvalConfig(models=(PlannerModelEntry("CMTP", "models/planner/cmtp.pt"),))
+    >>> result = evaluate_planners(config, source, "runs/eval", seed=0)  # doctest: +SKIP
     >>> result.rows[0]["sr"], result.rows[0]["sr_ci"]  # doctest: +SKIP
 """
 
@@ -54,8 +55,10 @@ class PlannerModelEntry:
 
     def __post_init__(self) -> None:
         if not self.name or not self.checkpoint:
-            raise ValueError(f"PlannerModelEntry: name={self.name!r} and checkpoint="
-                             f"{self.checkpoint!r} must be non-empty")
+            raise ValueError(
+                f"PlannerModelEntry: name={self.name!r} and checkpoint="
+                f"{self.checkpoint!r} must be non-empty"
+            )
 
 
 @dataclass(frozen=True)
@@ -92,25 +95,35 @@ class PlannerEvalConfig:
         names = [m.name for m in self.models]
         if len(set(names)) != len(names):
             raise ValueError(f"PlannerEvalConfig.models: names repeat: {names}")
-        for name, values, allowed in (("kinds", self.kinds, MAP_KINDS),
-                                      ("splits", self.splits, SPLITS)):
+        for name, values, allowed in (
+            ("kinds", self.kinds, MAP_KINDS),
+            ("splits", self.splits, SPLITS),
+        ):
             if not values or any(v not in allowed for v in values):
-                raise ValueError(f"PlannerEvalConfig.{name}={list(values)!r}: expected a "
-                                 f"non-empty list from {list(allowed)}")
+                raise ValueError(
+                    f"PlannerEvalConfig.{name}={list(values)!r}: expected a "
+                    f"non-empty list from {list(allowed)}"
+                )
         if self.batch_size < 1 or self.bootstrap_resamples < 1 or self.attention_episodes < 0:
-            raise ValueError(f"PlannerEvalConfig: batch_size={self.batch_size}, "
-                             f"bootstrap_resamples={self.bootstrap_resamples} must be >= 1 and "
-                             f"attention_episodes={self.attention_episodes} >= 0")
+            raise ValueError(
+                f"PlannerEvalConfig: batch_size={self.batch_size}, "
+                f"bootstrap_resamples={self.bootstrap_resamples} must be >= 1 and "
+                f"attention_episodes={self.attention_episodes} >= 0"
+            )
         if not 0 < self.confidence < 1:
-            raise ValueError(f"PlannerEvalConfig.confidence={self.confidence!r}: expected a "
-                             "level in (0, 1)")
-        if self.attention_model is not None and self.models and \
-                self.attention_model not in names:
-            raise ValueError(f"PlannerEvalConfig.attention_model={self.attention_model!r}: "
-                             f"not among the models {names}")
+            raise ValueError(
+                f"PlannerEvalConfig.confidence={self.confidence!r}: expected a level in (0, 1)"
+            )
+        if self.attention_model is not None and self.models and self.attention_model not in names:
+            raise ValueError(
+                f"PlannerEvalConfig.attention_model={self.attention_model!r}: "
+                f"not among the models {names}"
+            )
         if self.attention_split not in SPLITS or self.attention_kind not in MAP_KINDS:
-            raise ValueError(f"PlannerEvalConfig: attention_split={self.attention_split!r} / "
-                             f"attention_kind={self.attention_kind!r} must be a split / map kind")
+            raise ValueError(
+                f"PlannerEvalConfig: attention_split={self.attention_split!r} / "
+                f"attention_kind={self.attention_kind!r} must be a split / map kind"
+            )
 
 
 def plan_metrics(data: PlannerData, plans: list[np.ndarray]) -> list:
@@ -118,8 +131,15 @@ def plan_metrics(data: PlannerData, plans: list[np.ndarray]) -> list:
     out = []
     for row, plan in enumerate(plans):
         ep = data.samples[row].episode
-        out.append(episode_metrics(data.topo(row).positions[plan], data.goal_distance(row, plan),
-                                   ep.reference_xy, ep.geodesic_distance, ep.goal_radius))
+        out.append(
+            episode_metrics(
+                data.topo(row).positions[plan],
+                data.plan_goal_distances(row, plan),
+                ep.reference_xy,
+                ep.geodesic_distance,
+                ep.goal_radius,
+            )
+        )
     return out
 
 
@@ -148,22 +168,30 @@ def markdown_table(rows: list[dict[str, Any]], splits: tuple[str, ...], confiden
     models = list(dict.fromkeys(r["model"] for r in rows))
     kinds = list(dict.fromkeys(r["map"] for r in rows))
     index = {(r["model"], r["map"], r["split"]): r for r in rows}
-    head = "| Map | Model | " + " | ".join(
-        f"{s} {m}" for s in splits for m in ("SR % ↑", "OS % ↑", "NE m ↓")) + " |"
+    head = (
+        "| Map | Model | "
+        + " | ".join(f"{s} {m}" for s in splits for m in ("SR % ↑", "OS % ↑", "NE m ↓"))
+        + " |"
+    )
     lines = [head, "|" + "---|" * (2 + 3 * len(splits))]
     for kind in kinds:
         for model in models:
             cells = []
             for split in splits:
                 r = index.get((model, kind, split))
-                cells += ["n/a"] * 3 if r is None else [
-                    _cell(r, "sr", True), _cell(r, "os", True), _cell(r, "ne", False)]
-            lines.append(f"| {KIND_LABELS.get(kind, kind)} | {model} | " + " | ".join(cells)
-                         + " |")
+                cells += (
+                    ["n/a"] * 3
+                    if r is None
+                    else [_cell(r, "sr", True), _cell(r, "os", True), _cell(r, "ne", False)]
+                )
+            lines.append(f"| {KIND_LABELS.get(kind, kind)} | {model} | " + " | ".join(cells) + " |")
     episodes = sorted({(r["map"], r["split"], r["episodes"]) for r in rows})
     counts = ", ".join(f"{KIND_LABELS.get(k, k)} {s}: {n}" for k, s, n in episodes)
-    lines += ["", f"Values: mean [{confidence:.0%} interval] (Wilson for SR / OS, bootstrap for "
-              f"NE). Episodes: {counts}. CMTP-NS never stops, so its SR and NE are '-'."]
+    lines += [
+        "",
+        f"Values: mean [{confidence:.0%} interval] (Wilson for SR / OS, bootstrap for "
+        f"NE). Episodes: {counts}. CMTP-NS never stops, so its SR and NE are '-'.",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -189,8 +217,9 @@ class PlannerEvalResult:
     attention: list[AttentionExample]
 
 
-def evaluate_planners(config: PlannerEvalConfig, source: DatasetMaps,
-                      out_dir: str | os.PathLike[str], seed: int) -> PlannerEvalResult:
+def evaluate_planners(
+    config: PlannerEvalConfig, source: DatasetMaps, out_dir: str | os.PathLike[str], seed: int
+) -> PlannerEvalResult:
     """Evaluate every model on every (map kind, split) of `source` (the dataset folder
     config.dataset); writes the files described above into `out_dir`."""
     if not config.models:
@@ -202,18 +231,21 @@ def evaluate_planners(config: PlannerEvalConfig, source: DatasetMaps,
     extractors: dict[str, NodeFeatureExtractor] = {}
     datasets: dict[tuple[str, str, str, int], PlannerData] = {}
 
-    def data_for(fcfg: FeatureConfig, pcfg: PlannerConfig, digest: str, split: str,
-                 kind: str) -> PlannerData:
+    def data_for(
+        fcfg: FeatureConfig, pcfg: PlannerConfig, digest: str, split: str, kind: str
+    ) -> PlannerData:
         if digest not in extractors:
             extractors[digest] = build_extractor(fcfg)
             if extractors[digest].digest != digest:
                 raise ValueError(
                     f"node features changed since training: the checkpoint used {digest}, the "
-                    f"configured extractor now gives {extractors[digest].digest}")
+                    f"configured extractor now gives {extractors[digest].digest}"
+                )
         key = (digest, split, kind, pcfg.max_instr_len)
         if key not in datasets:
-            datasets[key] = load_planner_data(source, split, (kind,), extractors[digest],
-                                              fcfg.cache_dir, pcfg.max_instr_len)
+            datasets[key] = load_planner_data(
+                source, split, (kind,), extractors[digest], fcfg.cache_dir, pcfg.max_instr_len
+            )
         return datasets[key]
 
     rng = np.random.default_rng(seed)
@@ -223,27 +255,54 @@ def evaluate_planners(config: PlannerEvalConfig, source: DatasetMaps,
     for entry in config.models:
         model, pcfg, fcfg, meta = load_planner(entry.checkpoint)
         if entry.name == config.attention_model and not isinstance(model, CMTP):
-            raise ValueError(f"PlannerEvalConfig.attention_model={entry.name!r} is a "
-                             f"{pcfg.variant!r} model; attention pictures need a cmtp variant")
-        keep = (lambda name: True) if stop_aware(pcfg.variant) else \
-            (lambda name: name in NO_STOP_METRICS)
+            raise ValueError(
+                f"PlannerEvalConfig.attention_model={entry.name!r} is a "
+                f"{pcfg.variant!r} model; attention pictures need a cmtp variant"
+            )
+        keep = (
+            (lambda name: True)
+            if stop_aware(pcfg.variant)
+            else (lambda name: name in NO_STOP_METRICS)
+        )
         for kind in config.kinds:
             for split in config.splits:
                 data = data_for(fcfg, pcfg, meta["feature_digest"], split, kind)
                 plans = predict_plans(model, data, config.batch_size)
-                summary = summarize(plan_metrics(data, plans), rng, config.confidence,
-                                    config.bootstrap_resamples, keep)
-                rows.append({"model": entry.name, "variant": pcfg.variant, "map": kind,
-                             "split": split, "checkpoint": entry.checkpoint,
-                             "trained_on": meta["map_kind"], **summary})
+                summary = summarize(
+                    plan_metrics(data, plans),
+                    rng,
+                    config.confidence,
+                    config.bootstrap_resamples,
+                    keep,
+                )
+                rows.append(
+                    {
+                        "model": entry.name,
+                        "variant": pcfg.variant,
+                        "map": kind,
+                        "split": split,
+                        "checkpoint": entry.checkpoint,
+                        "trained_on": meta["map_kind"],
+                        **summary,
+                    }
+                )
                 plans_out.setdefault(entry.name, {}).setdefault(kind, {})[split] = {
                     str(s.episode.episode_id): p.tolist()
-                    for s, p in zip(data.samples, plans, strict=True)}
-                if (entry.name == config.attention_model and kind == config.attention_kind
-                        and split == config.attention_split):
-                    attention = attention_examples(model, data, plans, vocab.words,
-                                                   config.attention_episodes,
-                                                   np.random.default_rng(seed))
+                    for s, p in zip(data.samples, plans, strict=True)
+                }
+                if (
+                    entry.name == config.attention_model
+                    and kind == config.attention_kind
+                    and split == config.attention_split
+                ):
+                    attention = attention_examples(
+                        model,
+                        data,
+                        plans,
+                        vocab.words,
+                        config.attention_episodes,
+                        np.random.default_rng(seed),
+                    )
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
     atomic_write_text(out_dir / "table.md", markdown_table(rows, config.splits, config.confidence))
     atomic_write_text(out_dir / "plans.json", json.dumps(plans_out) + "\n")
@@ -254,18 +313,31 @@ def evaluate_planners(config: PlannerEvalConfig, source: DatasetMaps,
     return PlannerEvalResult(rows, summary, attention)
 
 
-def attention_examples(model: CMTP, data: PlannerData, plans: list[np.ndarray],
-                       words: tuple[str, ...], n: int, rng: np.random.Generator
-                       ) -> list[AttentionExample]:
+def attention_examples(
+    model: CMTP,
+    data: PlannerData,
+    plans: list[np.ndarray],
+    words: tuple[str, ...],
+    n: int,
+    rng: np.random.Generator,
+) -> list[AttentionExample]:
     """Attention of `n` samples drawn at random (in sample order)."""
     rows = sorted(int(r) for r in rng.choice(len(data), size=min(n, len(data)), replace=False))
     out = []
     for row in rows:
         sample, plan = data.samples[row], plans[row]
         ep = sample.episode
-        out.append(AttentionExample(
-            scene_id=ep.scene_id, kind=sample.kind, episode_id=ep.episode_id,
-            plan_xy=data.topo(row).positions[plan], words=[words[t] for t in sample.tokens],
-            attention=plan_attention(model, data, row, plan), goal=ep.goal_position,
-            reference=ep.reference_xy, final_distance=float(data.goal_distance(row, plan)[-1])))
+        out.append(
+            AttentionExample(
+                scene_id=ep.scene_id,
+                kind=sample.kind,
+                episode_id=ep.episode_id,
+                plan_xy=data.topo(row).positions[plan],
+                words=[words[t] for t in sample.tokens],
+                attention=plan_attention(model, data, row, plan),
+                goal=ep.goal_position,
+                reference=ep.reference_xy,
+                final_distance=float(data.goal_distance(row, plan)[-1]),
+            )
+        )
     return out

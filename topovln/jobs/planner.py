@@ -22,15 +22,17 @@ def open_dataset(root: str | Path, maps_cache: str | Path) -> DatasetMaps:
     card = load_card(root)
     if "config" not in card:
         raise ValueError(f"{card_file(root)}: no 'config' block; rebuild the dataset")
-    return DatasetMaps(root, build(DatasetConfig, card["config"], f"{card_file(root)}: config"),
-                       maps_cache)
+    return DatasetMaps(
+        root, build(DatasetConfig, card["config"], f"{card_file(root)}: config"), maps_cache
+    )
 
 
 @register_job("planner_train", config=PlannerTrainConfig)
 def run_planner_train(recipe: Recipe[PlannerTrainConfig], run: Run) -> dict:
     cfg = recipe.config
-    return train_planner(cfg, open_dataset(cfg.dataset, cfg.maps_cache), run.dir, recipe.seed,
-                         run.log_scalars)
+    return train_planner(
+        cfg, open_dataset(cfg.dataset, cfg.maps_cache), run.dir, recipe.seed, run.log_scalars
+    )
 
 
 @register_job("planner_eval", config=PlannerEvalConfig)
@@ -39,10 +41,19 @@ def run_planner_eval(recipe: Recipe[PlannerEvalConfig], run: Run) -> dict:
     source = open_dataset(cfg.dataset, cfg.maps_cache)
     result = evaluate_planners(cfg, source, run.dir, recipe.seed)
     for i, ex in enumerate(result.attention):
-        title = (f"{cfg.attention_model}, episode {ex.episode_id} ({ex.scene_id}, {ex.kind} map):"
-                 f" plan of {len(ex.plan_xy)} nodes ends {ex.final_distance:.1f} m from the goal")
-        img = attention_figure(source.house(ex.scene_id), ex.plan_xy, ex.words, ex.attention,
-                               ex.goal, ex.reference, title)
+        title = (
+            f"{cfg.attention_model}, episode {ex.episode_id} ({ex.scene_id}, {ex.kind} map):"
+            f" plan of {len(ex.plan_xy)} nodes ends {ex.final_distance:.1f} m from the goal"
+        )
+        img = attention_figure(
+            source.house(ex.scene_id),
+            ex.plan_xy,
+            ex.words,
+            ex.attention,
+            ex.goal,
+            ex.reference,
+            title,
+        )
         run.log_image(f"attention/{ex.kind}_episode{ex.episode_id}", img[..., ::-1], step=i)
     return {**result.summary, "attention_pictures": len(result.attention)}
 
@@ -67,8 +78,10 @@ class FeaturesPretrainConfig:
 def run_features_pretrain(recipe: Recipe[FeaturesPretrainConfig], run: Run) -> dict:
     cfg = recipe.config
     if cfg.features.backbone != "pretrained":
-        raise ValueError(f"features_pretrain: features.backbone={cfg.features.backbone!r}; only "
-                         "the 'pretrained' encoder is pretrained")
+        raise ValueError(
+            f"features_pretrain: features.backbone={cfg.features.backbone!r}; only "
+            "the 'pretrained' encoder is pretrained"
+        )
     source = open_dataset(cfg.dataset, cfg.maps_cache)
     metrics = pretrain_node_encoder(source, cfg.features, recipe.seed, run.log_scalars)
     return {**metrics, "encoder_path": cfg.features.encoder_path}

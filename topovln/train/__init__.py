@@ -1,21 +1,30 @@
-"""Training loops: the controller's DAgger on TorchRL collectors (and, later, the planner)."""
+"""Training loops: the controller's DAgger on TorchRL collectors, and the planner's teacher-forced
+training (topovln.train.planner)."""
 
 from topovln.train.checkpoint import load_checkpoint, load_controller, save_controller
 from topovln.train.controller import DaggerConfig, TrainResult, train_controller
+from topovln.train.planner import PlannerTrainConfig, load_planner, train_planner
+from topovln.train.planner_data import DatasetMaps, PlannerData, load_planner_data
 from topovln.train.rollouts import EpisodeResult, Trace, run_episodes
 from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 
 __all__ = [
     "DaggerConfig",
+    "DatasetMaps",
     "EpisodeResult",
+    "PlannerData",
+    "PlannerTrainConfig",
     "Trace",
     "TrainResult",
     "frames_to_samples",
     "load_checkpoint",
     "load_controller",
+    "load_planner",
+    "load_planner_data",
     "make_buffer",
     "run_episodes",
     "sample_inputs",
     "save_controller",
     "train_controller",
+    "train_planner",
 ]

@@ -78,13 +78,13 @@ class DaggerConfig:
     """Frames per collector batch, over all workers."""
     offline_samples: int = 24_000
     """Samples collected with beta = 1 in iteration 0 (paper: 2M)."""
-    iterations: int = 3
+    iterations: int = 4
     """DAgger iterations after the offline stage."""
     samples_per_iteration: int = 6_000
     """Samples aggregated by each DAgger iteration."""
     beta_decay: float = 0.75
     """p of beta_i = p ** i."""
-    offline_epochs: int = 3
+    offline_epochs: int = 4
     """Epochs over the buffer after the offline stage."""
     epochs: int = 1
     """Epochs over the aggregated buffer after each DAgger iteration (E)."""
@@ -94,14 +94,15 @@ class DaggerConfig:
     """AdamW learning rate."""
     weight_decay: float = 1e-4
     """AdamW weight decay."""
-    buffer_size: int = 40_000
+    buffer_size: int = 48_000
     """Most samples kept on disk (about 46 kB each at 32 x 96 panoramas); oldest overwritten."""
-    eval_episodes: int = 4
+    eval_episodes: int = 3
     """Episodes per (house, task kind) of the per-iteration evaluation."""
     fresh_samples: int = 1024
     """Newly collected samples scored before training on them (generalisation to new states)."""
-    torch_threads: int = 2
-    """Torch threads of the training process (collector workers use one each)."""
+    torch_threads: int = 1
+    """Torch threads of the training process (collector workers use one each). On a shared
+    2-core machine one thread trains ~10x faster than two (measured: 258 vs 27 samples/s)."""
 
     def __post_init__(self) -> None:
         ctrl, pano = self.controller, self.env.nav.sim.pano
@@ -233,9 +234,13 @@ def train_controller(
         torch.set_rng_state(state["torch_rng"])
         buffer.loads(state_dir / BUFFER)
         if len(buffer) != state["buffer_len"]:
-            raise ValueError(
-                f"{state_dir}: the buffer holds {len(buffer)} samples but the checkpoint says "
-                f"{state['buffer_len']} (killed while checkpointing?)"
+            # Killed between the buffer's metadata and the checkpoint: the samples are valid
+            # labelled data, so they are kept (this iteration aggregates its samples again).
+            log.warning(
+                "%s: the buffer holds %d samples, the checkpoint %d; keeping them all",
+                state_dir,
+                len(buffer),
+                state["buffer_len"],
             )
         start, frames_total, history = state["iteration"], state["frames"], state["history"]
         log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
@@ -379,9 +384,19 @@ def _score(c_high: HighLevelController, samples: TensorDictBase) -> dict[str, fl
 
 
 def _eval_metrics(results: list[EpisodeResult]) -> dict[str, float]:
+    """Means over the evaluation episodes, success also per task kind."""
     out: dict[str, float] = {}
-    for name in ("success", "oscillations", "premature_advances", "steps"):
+    for name in (
+        "success",
+        "oscillations",
+        "reversals",
+        "premature_advances",
+        "collisions",
+        "steps",
+        "distance_to_goal",
+    ):
         out[f"eval_{name}"] = float(np.mean([r.metrics[name] for r in results]))
+    out["eval_stopped"] = float(np.mean([r.stopped for r in results]))
     for kind, task in enumerate(TASKS):
         sel = [r.metrics["success"] for r in results if r.kind == kind]
         if sel:

@@ -107,8 +107,9 @@ class PlannerTrainConfig:
 
     def __post_init__(self) -> None:
         def bad(name: str, allowed: str) -> ValueError:
-            return ValueError(f"PlannerTrainConfig.{name}={getattr(self, name)!r}: expected "
-                              f"{allowed}")
+            return ValueError(
+                f"PlannerTrainConfig.{name}={getattr(self, name)!r}: expected {allowed}"
+            )
 
         if self.map_kind not in MAP_KIND_CHOICES:
             raise bad("map_kind", f"one of {MAP_KIND_CHOICES}")
@@ -124,8 +125,10 @@ class PlannerTrainConfig:
         if not 0 <= self.warmup_fraction < 1:
             raise bad("warmup_fraction", "a fraction in [0, 1)")
         if self.weight_decay < 0 or self.grad_clip < 0:
-            raise ValueError(f"PlannerTrainConfig: weight_decay={self.weight_decay!r} and "
-                             f"grad_clip={self.grad_clip!r} must be >= 0")
+            raise ValueError(
+                f"PlannerTrainConfig: weight_decay={self.weight_decay!r} and "
+                f"grad_clip={self.grad_clip!r} must be >= 0"
+            )
         if self.val_split not in ("train", "val_seen", "val_unseen", "test"):
             raise bad("val_split", "a split: train, val_seen, val_unseen or test")
         if not isinstance(self.threads, int) or self.threads < 0:
@@ -134,13 +137,18 @@ class PlannerTrainConfig:
     @classmethod
     def preset(cls, name: str) -> PlannerTrainConfig:
         """ "paper": appendix B.1 (lr 2e-5, batch 16, 1024-d features). "cpu": the cpu planner
-        and features with a higher learning rate (1e-3) and more epochs, because the cpu
-        dataset gives only about 15 steps per epoch."""
+        and features, 8 epochs at a higher learning rate (1e-3): the cpu dataset gives only 16
+        steps per epoch and map kind (252 episodes), 2e-5 would barely move the weights."""
         if name == "paper":
             return cls()
         if name == "cpu":
-            return cls(planner=PlannerConfig.preset("cpu"), features=FeatureConfig.preset("cpu"),
-                       epochs=40, lr=1e-3, threads=1)
+            return cls(
+                planner=PlannerConfig.preset("cpu"),
+                features=FeatureConfig.preset("cpu"),
+                epochs=8,
+                lr=1e-3,
+                threads=1,
+            )
         raise ValueError(f"PlannerTrainConfig preset {name!r}: expected 'cpu' or 'paper'")
 
 
@@ -150,8 +158,9 @@ class PlannerTrainConfig:
 Log = Callable[[Mapping[str, float], int], None]  # (metrics, step), e.g. Run.log_scalars
 
 
-def pretrain_node_encoder(source: DatasetMaps, config: FeatureConfig, seed: int,
-                          log: Log | None = None) -> dict[str, float]:
+def pretrain_node_encoder(
+    source: DatasetMaps, config: FeatureConfig, seed: int, log: Log | None = None
+) -> dict[str, float]:
     """Pretrain the node encoder on the dataset's train houses (map nodes + random views) and
     save it to `config.encoder_path`; val_unseen houses' map nodes are the held-out views."""
     pano = source.config.sim.pano
@@ -164,8 +173,9 @@ def pretrain_node_encoder(source: DatasetMaps, config: FeatureConfig, seed: int,
         for s in seeds:
             sid = scene_id(s)
             nodes = np.concatenate([m.positions for m in source.maps(sid).values()])
-            parts.append(house_views(source.house(sid), nodes, pano, config.min_object_fraction,
-                                     extra, rng))
+            parts.append(
+                house_views(source.house(sid), nodes, pano, config.min_object_fraction, extra, rng)
+            )
         return Views.concat(parts) if parts else None
 
     start = time.perf_counter()
@@ -173,18 +183,27 @@ def pretrain_node_encoder(source: DatasetMaps, config: FeatureConfig, seed: int,
     render_s = time.perf_counter() - start
     result = pretrain_encoder(config, train, val, seed, log)
     save_encoder(config.encoder_path, result)
-    return {**result.metrics, "train_views": len(train), "val_views": len(val) if val else 0,
-            "render_s": render_s, "pretrain_s": time.perf_counter() - start - render_s}
+    return {
+        **result.metrics,
+        "train_views": len(train),
+        "val_views": len(val) if val else 0,
+        "render_s": render_s,
+        "pretrain_s": time.perf_counter() - start - render_s,
+    }
 
 
-def node_extractor(config: FeatureConfig, source: DatasetMaps, seed: int, log: Log | None = None
-                   ) -> tuple[NodeFeatureExtractor, dict[str, float] | None]:
+def node_extractor(
+    config: FeatureConfig, source: DatasetMaps, seed: int, log: Log | None = None
+) -> tuple[NodeFeatureExtractor, dict[str, float] | None]:
     """The configured extractor, and the pretraining metrics when the pretrained encoder's file
     was missing and it was pretrained first (logged with the prefix "features/")."""
     metrics = None
     if config.backbone == "pretrained" and not Path(config.encoder_path).is_file():
-        prefixed = None if log is None else (
-            lambda values, step: log({f"features/{k}": v for k, v in values.items()}, step))
+        prefixed = (
+            None
+            if log is None
+            else (lambda values, step: log({f"features/{k}": v for k, v in values.items()}, step))
+        )
         metrics = pretrain_node_encoder(source, config, seed, prefixed)
     return build_extractor(config), metrics
 
@@ -209,8 +228,9 @@ def stop_aware(variant: str) -> bool:
 
 
 @torch.no_grad()
-def predict_plans(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int,
-                  max_steps: int | None = None) -> list[np.ndarray]:
+def predict_plans(
+    model: CMTP | GNNPlanner, data: PlannerData, batch_size: int, max_steps: int | None = None
+) -> list[np.ndarray]:
     """The model's plan (node ids, start first) for every sample, in sample order."""
     was_training = model.training
     model.eval()
@@ -228,7 +248,7 @@ def plan_outcomes(data: PlannerData, plans: list[np.ndarray]) -> dict[str, np.nd
     episode's goal radius at the last / at any plan node)."""
     ne, sr, os_ = [], [], []
     for row, plan in enumerate(plans):
-        dist = data.goal_distance(row, plan)
+        dist = data.plan_goal_distances(row, plan)
         radius = data.samples[row].episode.goal_radius
         ne.append(dist[-1])
         sr.append(float(dist[-1] < radius))
@@ -248,8 +268,11 @@ def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> di
         acc += float(out.accuracy) * len(rows)
     model.train(was_training)
     outcome = plan_outcomes(data, predict_plans(model, data, batch_size))
-    return {"loss": loss / len(data), "accuracy": acc / len(data),
-            **{k: float(v.mean()) for k, v in outcome.items()}}
+    return {
+        "loss": loss / len(data),
+        "accuracy": acc / len(data),
+        **{k: float(v.mean()) for k, v in outcome.items()},
+    }
 
 
 # --- checkpoints -----------------------------------------------------------------------------
@@ -272,20 +295,19 @@ def read_planner_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     except Exception as e:  # truncated or foreign file
         raise ValueError(f"{path}: not a topovln planner checkpoint ({e})") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path}: not a topovln planner checkpoint (format "
-                         f"{CHECKPOINT_FORMAT})")
+        raise ValueError(f"{path}: not a topovln planner checkpoint (format {CHECKPOINT_FORMAT})")
     return state
 
 
 def _tuples(cls: type, data: dict[str, Any]) -> Any:
     """A frozen config dataclass from its asdict() form (lists back to tuples)."""
     names = {f.name for f in fields(cls)}
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()
-                  if k in names})
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
 
 
-def load_planner(path: str | os.PathLike[str]
-                 ) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
+def load_planner(
+    path: str | os.PathLike[str],
+) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
     """(model in eval mode, its planner config, its feature config, checkpoint metadata:
     "feature_digest", "map_kind", "epoch", "history")."""
     state = read_planner_checkpoint(path)
@@ -300,8 +322,13 @@ def load_planner(path: str | os.PathLike[str]
 # --- the loop --------------------------------------------------------------------------------
 
 
-def train_planner(config: PlannerTrainConfig, source: DatasetMaps, out_dir: str | os.PathLike[str],
-                  seed: int, log: Log | None = None) -> dict[str, Any]:
+def train_planner(
+    config: PlannerTrainConfig,
+    source: DatasetMaps,
+    out_dir: str | os.PathLike[str],
+    seed: int,
+    log: Log | None = None,
+) -> dict[str, Any]:
     """Train the configured planner on `source` (the dataset folder config.dataset), writing
     checkpoints under `out_dir/checkpoints`; `log(metrics, step)` receives per-step and
     per-epoch metrics. Returns the summary (final and best validation metrics, timings, data
@@ -315,10 +342,12 @@ def train_planner(config: PlannerTrainConfig, source: DatasetMaps, out_dir: str 
     kinds = map_kinds(config.map_kind)
     load = time.perf_counter()
     cache = config.features.cache_dir
-    train = load_planner_data(source, "train", kinds, extractor, cache, pcfg.max_instr_len,
-                              pcfg.n_traj_positions)
-    val = load_planner_data(source, config.val_split, kinds, extractor, cache,
-                            pcfg.max_instr_len, pcfg.n_traj_positions)
+    train = load_planner_data(
+        source, "train", kinds, extractor, cache, pcfg.max_instr_len, pcfg.n_traj_positions
+    )
+    val = load_planner_data(
+        source, config.val_split, kinds, extractor, cache, pcfg.max_instr_len, pcfg.n_traj_positions
+    )
     load_s = time.perf_counter() - load
 
     model = build_planner(pcfg, seed)
@@ -328,15 +357,18 @@ def train_planner(config: PlannerTrainConfig, source: DatasetMaps, out_dir: str 
         steps_per_epoch -= 1  # the last sample joins the batch before
     total = config.epochs * steps_per_epoch
     sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, warmup_linear(max(1, round(config.warmup_fraction * total)), total))
+        opt, warmup_linear(max(1, round(config.warmup_fraction * total)), total)
+    )
     rng = np.random.default_rng(seed)
     history: list[dict[str, float]] = []
     first_epoch = 0
     if config.resume is not None:
         state = read_planner_checkpoint(config.resume)
         if state["planner_config"] != asdict(pcfg) or state["feature_digest"] != extractor.digest:
-            raise ValueError(f"{config.resume}: checkpoint was trained with another planner "
-                             "config or other node features than this recipe")
+            raise ValueError(
+                f"{config.resume}: checkpoint was trained with another planner "
+                "config or other node features than this recipe"
+            )
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         sched.load_state_dict(state["scheduler"])
@@ -365,13 +397,19 @@ def train_planner(config: PlannerTrainConfig, source: DatasetMaps, out_dir: str 
             loss, acc = float(out.loss.detach()), float(out.accuracy)
             loss_sum += loss * len(rows)
             acc_sum += acc * len(rows)
-            log({"train/loss": loss, "train/accuracy": acc,
-                             "train/lr": sched.get_last_lr()[0]}, step)
+            log(
+                {"train/loss": loss, "train/accuracy": acc, "train/lr": sched.get_last_lr()[0]},
+                step,
+            )
         epoch_s = time.perf_counter() - t0
         train_time += epoch_s
-        metrics = {"epoch": epoch, "train_loss": loss_sum / len(train),
-                   "train_accuracy": acc_sum / len(train), "epoch_s": epoch_s,
-                   **{f"val_{k}": v for k, v in validate(model, val, config.batch_size).items()}}
+        metrics = {
+            "epoch": epoch,
+            "train_loss": loss_sum / len(train),
+            "train_accuracy": acc_sum / len(train),
+            "epoch_s": epoch_s,
+            **{f"val_{k}": v for k, v in validate(model, val, config.batch_size).items()},
+        }
         history.append(metrics)
         log({f"epoch/{k}": v for k, v in metrics.items() if k != "epoch"}, epoch)
         state = {
@@ -394,8 +432,9 @@ def train_planner(config: PlannerTrainConfig, source: DatasetMaps, out_dir: str 
             save_planner_checkpoint(ckpt_dir / "best.pt", state)
 
     if not history:
-        raise ValueError(f"train_planner: nothing to do (resumed at epoch {first_epoch}, "
-                         f"epochs={config.epochs})")
+        raise ValueError(
+            f"train_planner: nothing to do (resumed at epoch {first_epoch}, epochs={config.epochs})"
+        )
     best = max(history, key=lambda h: (h[f"val_{key}"], h["epoch"]))
     chosen = ckpt_dir / ("best.pt" if config.select == "best" else "last.pt")
     if config.export is not None:
@@ -416,7 +455,8 @@ def train_planner(config: PlannerTrainConfig, source: DatasetMaps, out_dir: str 
         "data_load_s": load_s,
         "train_s": train_time,
         "train_samples_per_s": len(train) * len(history) / max(train_time, 1e-9)
-        if first_epoch == 0 else None,
+        if first_epoch == 0
+        else None,
         "feature_digest": extractor.digest,
         **{f"features_{k}": v for k, v in (pretrained or {}).items()},
     }

@@ -6,7 +6,7 @@ is skipped for that kind only.
 
 Example:
     >>> source = DatasetMaps("data/topovln-cpu", dataset_config, "cache/maps")  # doctest: +SKIP
-    >>> data = load_planner_data(source, "train", ("ag",), extractor, "cache/node_feat")  # doctest: +SKIP
+    >>> data = load_planner_data(source, "train", ("ag",), extractor, "cache/feat", 200)
     >>> for rows, batch in data.batches(16, np.random.default_rng(0)): ...  # doctest: +SKIP
 """
 
@@ -33,6 +33,9 @@ from topovln.modules.planner import PLAN_START, PLAN_TARGET
 from topovln.world import House, NavGrid
 
 MAP_KIND_CHOICES = ("ag", "predefined", "both")
+# NavGrid.distance_field is at most 8 % longer than the geodesic; values within this slack and
+# margin (metres) of a goal radius are recomputed exactly.
+FIELD_SLACK, FIELD_MARGIN = 1.08, 0.1
 
 
 def map_kinds(choice: str) -> tuple[str, ...]:
@@ -47,13 +50,21 @@ class DatasetMaps:
     card's "config" block): maps come from the map store under `maps_cache`, built there if
     missing."""
 
-    def __init__(self, root: str | os.PathLike[str], config: DatasetConfig,
-                 maps_cache: str | os.PathLike[str]) -> None:
+    def __init__(
+        self,
+        root: str | os.PathLike[str],
+        config: DatasetConfig,
+        maps_cache: str | os.PathLike[str],
+    ) -> None:
         self.root = Path(root)
         self.config = config
-        self.store = MapStore(maps_cache, config.maps, config.sim,
-                              grid_cell=config.house.nav_cell,
-                              agent_radius=config.house.agent_radius)
+        self.store = MapStore(
+            maps_cache,
+            config.maps,
+            config.sim,
+            grid_cell=config.house.nav_cell,
+            agent_radius=config.house.agent_radius,
+        )
         self._houses: dict[str, House] = {}
         self._maps: dict[str, dict[str, TopoMap]] = {}
         self._grids: dict[str, NavGrid] = {}
@@ -69,8 +80,9 @@ class DatasetMaps:
 
     def maps(self, scene_id: str) -> dict[str, TopoMap]:
         if scene_id not in self._maps:
-            self._maps[scene_id] = self.store.get(self.house(scene_id), scene_id,
-                                                  self.config.maps_seed)
+            self._maps[scene_id] = self.store.get(
+                self.house(scene_id), scene_id, self.config.maps_seed
+            )
         return self._maps[scene_id]
 
     def map_file(self, scene_id: str, kind: str) -> Path:
@@ -79,8 +91,9 @@ class DatasetMaps:
     def grid(self, scene_id: str) -> NavGrid:
         if scene_id not in self._grids:
             h = self.config.house
-            self._grids[scene_id] = NavGrid.from_house(self.house(scene_id), h.nav_cell,
-                                                       h.agent_radius)
+            self._grids[scene_id] = NavGrid.from_house(
+                self.house(scene_id), h.nav_cell, h.agent_radius
+            )
         return self._grids[scene_id]
 
     def episodes(self, split: str) -> list[Episode]:
@@ -99,10 +112,16 @@ class MapTensors:
     @classmethod
     def of(cls, topo: TopoMap, node_feat: torch.Tensor) -> MapTensors:
         if node_feat.shape[0] != topo.num_nodes:
-            raise ValueError(f"MapTensors: {node_feat.shape[0]} feature rows for the "
-                             f"{topo.num_nodes} nodes of {topo.scene_id}/{topo.kind}")
-        return cls(topo, node_feat.float(), torch.as_tensor(topo.edges, dtype=torch.int64),
-                   torch.as_tensor(topo.edge_cat, dtype=torch.int64))
+            raise ValueError(
+                f"MapTensors: {node_feat.shape[0]} feature rows for the "
+                f"{topo.num_nodes} nodes of {topo.scene_id}/{topo.kind}"
+            )
+        return cls(
+            topo,
+            node_feat.float(),
+            torch.as_tensor(topo.edges, dtype=torch.int64),
+            torch.as_tensor(topo.edge_cat, dtype=torch.int64),
+        )
 
 
 @dataclass(frozen=True)
@@ -155,20 +174,29 @@ def episode_samples(
 class PlannerData:
     """Samples with their maps: padded batches and node-to-goal geodesics (memoised)."""
 
-    def __init__(self, samples: Sequence[PlannerSample], maps: Mapping[tuple[str, str], MapTensors],
-                 grids: Mapping[str, NavGrid], skipped: Mapping[str, int] | None = None) -> None:
+    def __init__(
+        self,
+        samples: Sequence[PlannerSample],
+        maps: Mapping[tuple[str, str], MapTensors],
+        grids: Mapping[str, NavGrid],
+        skipped: Mapping[str, int] | None = None,
+    ) -> None:
         self.samples = list(samples)
         self.maps = dict(maps)
         self.grids = dict(grids)
         self.skipped = dict(skipped or {})
         for s in self.samples:
             if s.map_key not in self.maps:
-                raise ValueError(f"PlannerData: episode {s.episode.episode_id} needs map "
-                                 f"{s.map_key}, which was not given")
+                raise ValueError(
+                    f"PlannerData: episode {s.episode.episode_id} needs map "
+                    f"{s.map_key}, which was not given"
+                )
             n = self.maps[s.map_key].topo.num_nodes
             if max(s.path) >= n:
-                raise ValueError(f"episode {s.episode.episode_id}: node path {list(s.path)} "
-                                 f"indexes past the {n} nodes of map {s.map_key}")
+                raise ValueError(
+                    f"episode {s.episode.episode_id}: node path {list(s.path)} "
+                    f"indexes past the {n} nodes of map {s.map_key}"
+                )
         self._goal_dist: dict[int, dict[int, float]] = {}
 
     def __len__(self) -> int:
@@ -213,8 +241,9 @@ class PlannerData:
             batch_size=[len(samples)],
         )
 
-    def batches(self, batch_size: int, rng: np.random.Generator | None = None
-                ) -> Iterator[tuple[np.ndarray, TensorDict]]:
+    def batches(
+        self, batch_size: int, rng: np.random.Generator | None = None
+    ) -> Iterator[tuple[np.ndarray, TensorDict]]:
         """(rows, batch) pairs over all samples, shuffled by `rng` (in order without). A last
         batch of a single sample joins the one before (BatchNorm needs two graphs)."""
         if batch_size < 1:
@@ -224,11 +253,12 @@ class PlannerData:
         if len(cuts) > 1 and len(order) - cuts[-1] == 1:
             cuts.pop()
         for i, start in enumerate(cuts):
-            rows = order[start:cuts[i + 1] if i + 1 < len(cuts) else len(order)]
+            rows = order[start : cuts[i + 1] if i + 1 < len(cuts) else len(order)]
             yield rows, self.collate(rows)
 
     def goal_distance(self, row: int, nodes: Sequence[int]) -> np.ndarray:
-        """Geodesic metres from each of `nodes` (of sample `row`'s map) to the episode goal."""
+        """Geodesic metres (NavGrid.geodesic_distance) from each of `nodes` of sample `row`'s
+        map to the episode goal."""
         sample = self.samples[row]
         memo = self._goal_dist.setdefault(row, {})
         topo, grid = self.topo(row), self.grids[sample.episode.scene_id]
@@ -237,6 +267,26 @@ class PlannerData:
             if n not in memo:
                 memo[n] = grid.geodesic_distance(topo.positions[n], goal)
         return np.array([memo[int(n)] for n in nodes], dtype=np.float64)
+
+    def plan_goal_distances(self, row: int, plan: Sequence[int]) -> np.ndarray:
+        """Distances of a plan's nodes to the goal for SR / OS / NE: exact geodesics for the last
+        node and for every node near the goal radius; elsewhere the goal's grid distance field
+        (at most 8 % longer), which is on the same side of the radius. So the last value and
+        every comparison with the episode's goal radius are those of exact geodesics, at a
+        fraction of their cost."""
+        sample = self.samples[row]
+        grid = self.grids[sample.episode.scene_id]
+        radius = sample.episode.goal_radius
+        field = grid.distance_field(np.asarray(sample.episode.goal_position, dtype=np.float64))
+        cells = grid.to_cell(self.topo(row).positions[np.asarray(plan, dtype=np.int64)])
+        inside = (cells >= 0).all(1) & (cells < np.array(field.shape)).all(1)
+        out = np.full(len(cells), np.inf)
+        out[inside] = field[cells[inside, 0], cells[inside, 1]]
+        clear = (out < radius - FIELD_MARGIN) | (out > FIELD_SLACK * radius + FIELD_MARGIN)
+        clear[-1] = False
+        exact = np.flatnonzero(~clear)
+        out[exact] = self.goal_distance(row, [plan[i] for i in exact])
+        return out
 
 
 def load_planner_data(
@@ -251,8 +301,10 @@ def load_planner_data(
     """The split's samples for `kinds`, with cached node features from `extractor`."""
     missing = sorted(set(kinds) - set(source.kinds))
     if missing:
-        raise ValueError(f"{source.root}: the dataset has no maps of kinds {missing} (it has "
-                         f"{list(source.kinds)})")
+        raise ValueError(
+            f"{source.root}: the dataset has no maps of kinds {missing} (it has "
+            f"{list(source.kinds)})"
+        )
     episodes = source.episodes(split)
     if not episodes:
         raise ValueError(f"{source.root}: split {split!r} has no episodes")

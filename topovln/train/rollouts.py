@@ -48,6 +48,7 @@ class EpisodeResult:
     plan_length: int
     plan_positions: np.ndarray  # [L, 2]
     metrics: dict[str, float]
+    stopped: bool  # ended by STOP (else truncated at the step limit)
     trace: Trace | None = None
 
 
@@ -109,5 +110,6 @@ def _result(b: int, td: TensorDictBase, trace: Trace | None) -> EpisodeResult:
         plan_length=length,
         plan_positions=td[TASK_PLAN_POSITIONS][:length].double().numpy().copy(),
         metrics={name: float(td["next", "metrics", name]) for name in METRICS},
+        stopped=bool(td["next", keys.TERMINATED]),
         trace=trace,
     )

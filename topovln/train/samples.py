@@ -3,7 +3,10 @@
 A frame's expert labels refer to subgoal ``k = ("expert", "subgoal")``, the subgoal the
 controller evaluated first in that step, so the sample is the triple it saw: plan panoramas
 ``k - 1`` and ``k`` and the current observation. Frames whose plan is finished (``phi* = -1``)
-carry no label and are dropped.
+carry no label and are dropped, and so are repeats: a frame at the same position with the same
+subgoal as the frame before it in the same trajectory (after a turn or a blocked step). The
+panorama has a fixed global orientation and the labels do not depend on the heading, so a repeat
+is the same sample again; about half of the expert's frames are turns.
 
 Panoramas are stored compactly: RGB as uint8 and depth as float16 already divided by the depth
 scale (what the encoder reads), about ``3 * H * W * 5`` bytes a sample (46 kB at 32 x 96,
@@ -29,6 +32,7 @@ from topovln import keys
 from topovln.envs.plan_follow import EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
 
 PANOS = ("o_prev", "o_curr", "o_k")
+TRAJ_IDS = ("collector", "traj_ids")  # written by TorchRL collectors
 
 
 def _compact(pano: torch.Tensor) -> TensorDict:
@@ -40,14 +44,27 @@ def _compact(pano: torch.Tensor) -> TensorDict:
     )
 
 
+def repeats(frames: TensorDictBase) -> torch.Tensor:
+    """Bool [..., T]: the frame repeats the previous one of its trajectory (same position and
+    subgoal). The last batch dim of ``frames`` is time, as collectors give it."""
+    pos, sub = frames.get(keys.STATE_POSITION), frames.get(EXPERT_SUBGOAL)
+    traj = frames.get(TRAJ_IDS)
+    same = torch.zeros(frames.shape, dtype=torch.bool)
+    same[..., 1:] = (
+        (pos[..., 1:, :] == pos[..., :-1, :]).all(-1)
+        & (sub[..., 1:] == sub[..., :-1])
+        & (traj[..., 1:] == traj[..., :-1])
+    )
+    return same
+
+
 def frames_to_samples(frames: TensorDictBase, depth_scale: float, iteration: int) -> TensorDict:
-    """Labelled training samples [M] from collector frames of any batch shape.
+    """Labelled training samples [M] from collector frames [..., T] (time last).
 
     Keeps ``phi``, ``rho``, the three panoramas and, for diagnostics, the task kind, the house
     seed, the subgoal index and the DAgger ``iteration`` that collected the frame.
     """
-    flat = frames.reshape(-1)
-    flat = flat[flat.get(keys.EXPERT_PHI) >= 0]
+    flat = frames[(frames.get(keys.EXPERT_PHI) >= 0) & ~repeats(frames)]
     n = flat.shape[0]
     k = flat.get(EXPERT_SUBGOAL).long()
     plan = flat.get(keys.PLAN_PANO)

@@ -24,8 +24,12 @@ from topovln.modules.features.pretrain import file_digest
 EXTRACT_BATCH = 64
 
 
-def feature_cache_path(topo: TopoMap, map_file: str | os.PathLike[str],
-                       extractor: NodeFeatureExtractor, cache_dir: str | os.PathLike[str]) -> Path:
+def feature_cache_path(
+    topo: TopoMap,
+    map_file: str | os.PathLike[str],
+    extractor: NodeFeatureExtractor,
+    cache_dir: str | os.PathLike[str],
+) -> Path:
     """Where the features of the map stored in `map_file` are cached for `extractor`."""
     name = f"{topo.scene_id}-{topo.kind}-{file_digest(map_file)}-{extractor.digest}.npy"
     return Path(cache_dir) / name
@@ -36,14 +40,18 @@ def extract_node_features(topo: TopoMap, extractor: NodeFeatureExtractor) -> tor
     out = []
     for start in range(0, topo.num_nodes, EXTRACT_BATCH):
         rows = slice(start, start + EXTRACT_BATCH)
-        out.append(extractor(panorama_tensor(topo.rgb[rows], topo.depth[rows],
-                                             extractor.depth_scale)))
+        out.append(
+            extractor(panorama_tensor(topo.rgb[rows], topo.depth[rows], extractor.depth_scale))
+        )
     return torch.cat(out) if out else torch.zeros(0, extractor.dim)
 
 
-def map_features(topo: TopoMap, map_file: str | os.PathLike[str],
-                 extractor: NodeFeatureExtractor, cache_dir: str | os.PathLike[str]
-                 ) -> torch.Tensor:
+def map_features(
+    topo: TopoMap,
+    map_file: str | os.PathLike[str],
+    extractor: NodeFeatureExtractor,
+    cache_dir: str | os.PathLike[str],
+) -> torch.Tensor:
     """The map's node features [N, dim], read from the cache or computed and cached."""
     path = feature_cache_path(topo, map_file, extractor, cache_dir)
     if path.is_file():

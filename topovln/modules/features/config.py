@@ -80,8 +80,10 @@ class FeatureConfig:
         stages = ("conv_channels", "conv_kernels", "conv_strides")
         for name in stages:
             value = getattr(self, name)
-            if not isinstance(value, tuple) or not value or not all(
-                _is_int(v) and v >= 1 for v in value
+            if (
+                not isinstance(value, tuple)
+                or not value
+                or not all(_is_int(v) and v >= 1 for v in value)
             ):
                 raise bad(name, "a non-empty tuple of integers >= 1")
             if len(value) != len(self.conv_channels):
@@ -97,19 +99,22 @@ class FeatureConfig:
         if self.torchvision_arch not in TORCHVISION_ARCHS:
             raise bad("torchvision_arch", f"one of {TORCHVISION_ARCHS}")
         size = self.pixels_size
-        if not (isinstance(size, tuple) and len(size) == 2 and all(_is_int(s) and s >= 1
-                                                                   for s in size)):
+        if not (
+            isinstance(size, tuple) and len(size) == 2 and all(_is_int(s) and s >= 1 for s in size)
+        ):
             raise bad("pixels_size", "(rows, columns), two integers >= 1")
         if not self.encoder_path or not self.cache_dir:
             raise ValueError("FeatureConfig.encoder_path and cache_dir must be non-empty paths")
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> FeatureConfig:
-        """ "cpu": 128-d features from a narrow encoder (64 x 192 panoramas, two CPU cores);
-        "paper": 1024-d features (the GNN's input width in appendix B.1.1)."""
+        """ "cpu": 128-d features from a narrow encoder (64 x 192 panoramas, two CPU cores; its
+        held-out metrics plateau after about 10 epochs on the cpu dataset); "paper": 1024-d
+        features (the GNN's input width in appendix B.1.1)."""
         if name not in PRESETS:
-            raise ValueError(f"FeatureConfig.preset: unknown name {name!r}; expected "
-                             f"{list(PRESETS)}")
+            raise ValueError(
+                f"FeatureConfig.preset: unknown name {name!r}; expected {list(PRESETS)}"
+            )
         unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
         if unknown:
             raise ValueError(f"FeatureConfig.preset({name!r}): unknown fields {unknown}")
@@ -120,6 +125,7 @@ PRESETS: dict[str, FeatureConfig] = {
     "paper": FeatureConfig(),
     "cpu": FeatureConfig(
         feat_dim=128,
+        epochs=12,
         conv_channels=(16, 32, 64, 128),
         encoder_path="models/features/pretrained-cpu.pt",
         pixels_size=(4, 12),

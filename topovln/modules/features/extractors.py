@@ -42,8 +42,9 @@ class NodeFeatureExtractor(nn.Module):
     @torch.no_grad()
     def forward(self, pano: torch.Tensor) -> torch.Tensor:
         if pano.dim() < 3 or pano.shape[-1] != 4:
-            raise ValueError(f"{type(self).__name__}: expected panoramas [..., H, W, 4], "
-                             f"got {tuple(pano.shape)}")
+            raise ValueError(
+                f"{type(self).__name__}: expected panoramas [..., H, W, 4], got {tuple(pano.shape)}"
+            )
         lead = pano.shape[:-3]
         out = self.features(pano.reshape(-1, *pano.shape[-3:]).float())
         return out.reshape(*lead, self.dim)
@@ -92,15 +93,20 @@ class TorchvisionExtractor(NodeFeatureExtractor):
                 "FeatureConfig.backbone='torchvision' needs the torchvision package, which is "
                 f"not installed: pip install torchvision (the release built for torch "
                 f"{torch.__version__.split('+')[0]}); or choose backbone 'pretrained' or "
-                "'pixels'") from None
+                "'pixels'"
+            ) from None
         if config.torchvision_weights is None:
-            raise ValueError("FeatureConfig.torchvision_weights=None: backbone 'torchvision' "
-                             f"needs a local weights file for {config.torchvision_arch}")
+            raise ValueError(
+                "FeatureConfig.torchvision_weights=None: backbone 'torchvision' "
+                f"needs a local weights file for {config.torchvision_arch}"
+            )
         weights = Path(config.torchvision_weights)
         if not weights.is_file():
-            raise FileNotFoundError(f"FeatureConfig.torchvision_weights={str(weights)!r}: no "
-                                    "such file (a state dict of torchvision's "
-                                    f"{config.torchvision_arch})")
+            raise FileNotFoundError(
+                f"FeatureConfig.torchvision_weights={str(weights)!r}: no "
+                "such file (a state dict of torchvision's "
+                f"{config.torchvision_arch})"
+            )
         net = getattr(models, config.torchvision_arch)(weights=None)
         net.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
         self.dim = net.fc.in_features

@@ -5,7 +5,7 @@ Objects are the furniture categories plus door frames; a category is visible whe
 cover at least ``min_fraction`` of the panorama.
 
 Example:
-    >>> views = render_views(house, positions, PanoramaConfig.preset("cpu"), 0.002)  # doctest: +SKIP
+    >>> views = render_views(house, xy, PanoramaConfig.preset("cpu"), 0.002)  # doctest: +SKIP
     >>> views.room.shape, views.objects.shape  # doctest: +SKIP
     ((40,), (40, 25))
 """
@@ -48,8 +48,12 @@ class Views:
     def concat(cls, parts: Sequence[Views]) -> Views:
         if not parts:
             raise ValueError("Views.concat: no views to join")
-        return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in
-                     ("rgb", "depth", "room", "objects")))
+        return cls(
+            *(
+                np.concatenate([getattr(p, k) for p in parts])
+                for k in ("rgb", "depth", "room", "objects")
+            )
+        )
 
     def inputs(self, rows: np.ndarray, depth_scale: float) -> torch.Tensor:
         """Encoder inputs float32 [len(rows), H, W, 4] (RGB / 255, depth / depth_scale)."""
@@ -59,10 +63,17 @@ class Views:
 def panorama_tensor(rgb: np.ndarray, depth: np.ndarray, depth_scale: float) -> torch.Tensor:
     """uint8 RGB [..., H, W, 3] and depth metres [..., H, W, 1] -> float32 [..., H, W, 4]."""
     if rgb.shape[:-1] != depth.shape[:-1] or rgb.shape[-1] != 3 or depth.shape[-1] != 1:
-        raise ValueError(f"panorama_tensor: rgb {rgb.shape} and depth {depth.shape} are not "
-                         "[..., H, W, 3] and [..., H, W, 1]")
-    return torch.cat([torch.from_numpy(np.ascontiguousarray(rgb)).float() / 255.0,
-                      torch.from_numpy(np.ascontiguousarray(depth)).float() / depth_scale], -1)
+        raise ValueError(
+            f"panorama_tensor: rgb {rgb.shape} and depth {depth.shape} are not "
+            "[..., H, W, 3] and [..., H, W, 1]"
+        )
+    return torch.cat(
+        [
+            torch.from_numpy(np.ascontiguousarray(rgb)).float() / 255.0,
+            torch.from_numpy(np.ascontiguousarray(depth)).float() / depth_scale,
+        ],
+        -1,
+    )
 
 
 def room_labels(house: House, positions: np.ndarray) -> np.ndarray:
@@ -102,13 +113,22 @@ def render_views(house: House, positions: np.ndarray, pano, min_fraction: float)
     )
 
 
-def house_views(house: House, node_positions: np.ndarray, pano, min_fraction: float,
-                extra_views: int, rng: np.random.Generator) -> Views:
+def house_views(
+    house: House,
+    node_positions: np.ndarray,
+    pano,
+    min_fraction: float,
+    extra_views: int,
+    rng: np.random.Generator,
+) -> Views:
     """Labelled views of one house: at its map nodes and at ``extra_views`` random navigable
     points drawn from ``rng``."""
     from topovln.world.navgrid import NavGrid
 
-    extra = NavGrid.from_house(house).sample_navigable(rng, extra_views) if extra_views else \
-        np.zeros((0, 2))
+    extra = (
+        NavGrid.from_house(house).sample_navigable(rng, extra_views)
+        if extra_views
+        else np.zeros((0, 2))
+    )
     points = np.concatenate([np.asarray(node_positions, dtype=np.float64).reshape(-1, 2), extra])
     return render_views(house, points, pano, min_fraction)

@@ -13,7 +13,8 @@ class NodeFeatureModule(TensorDictModule):
     (RGB / 255 and depth / extractor.depth_scale, as TopoMap.node_pano(depth_scale) gives).
 
     Example:
-        >>> module = NodeFeatureModule(build_extractor(FeatureConfig.preset("cpu")))  # doctest: +SKIP
+        >>> extractor = build_extractor(FeatureConfig.preset("cpu"))  # doctest: +SKIP
+        >>> module = NodeFeatureModule(extractor)  # doctest: +SKIP
         >>> td = module(td)  # td["map", "node_feat"]  # doctest: +SKIP
     """
 

@@ -26,12 +26,14 @@ class PanoramaFeatureNet(nn.Module):
     def __init__(self, config: FeatureConfig, n_rooms: int, n_objects: int) -> None:
         super().__init__()
         if n_rooms < 2 or n_objects < 1:
-            raise ValueError(f"PanoramaFeatureNet: n_rooms={n_rooms} (>= 2), "
-                             f"n_objects={n_objects} (>= 1)")
+            raise ValueError(
+                f"PanoramaFeatureNet: n_rooms={n_rooms} (>= 2), n_objects={n_objects} (>= 1)"
+            )
         layers: list[nn.Module] = []
         channels = (IN_CHANNELS, *config.conv_channels)
-        for i, (kernel, stride) in enumerate(zip(config.conv_kernels, config.conv_strides,
-                                                 strict=True)):
+        for i, (kernel, stride) in enumerate(
+            zip(config.conv_kernels, config.conv_strides, strict=True)
+        ):
             layers += [
                 PanoConv2d(channels[i], channels[i + 1], kernel, stride),
                 nn.BatchNorm2d(channels[i + 1]),
@@ -46,8 +48,10 @@ class PanoramaFeatureNet(nn.Module):
     def embed(self, pano: torch.Tensor) -> torch.Tensor:
         """Node features [..., feat_dim] of channels-last panoramas [..., H, W, 4]."""
         if pano.dim() < 3 or pano.shape[-1] != IN_CHANNELS:
-            raise ValueError(f"PanoramaFeatureNet: expected panoramas [..., H, W, {IN_CHANNELS}], "
-                             f"got {tuple(pano.shape)}")
+            raise ValueError(
+                f"PanoramaFeatureNet: expected panoramas [..., H, W, {IN_CHANNELS}], "
+                f"got {tuple(pano.shape)}"
+            )
         lead = pano.shape[:-3]
         x = pano.reshape(-1, *pano.shape[-3:]).permute(0, 3, 1, 2)
         z = self.embedding(self.trunk(x).mean((2, 3)))

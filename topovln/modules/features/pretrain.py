@@ -40,22 +40,28 @@ class PretrainResult:
     metrics: dict[str, float]
 
 
-def _loss(model: PanoramaFeatureNet, views: Views, rows: np.ndarray, config: FeatureConfig
-          ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _loss(
+    model: PanoramaFeatureNet, views: Views, rows: np.ndarray, config: FeatureConfig
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     _, room_logits, object_logits = model(views.inputs(rows, config.depth_scale))
     room = torch.from_numpy(views.room[rows])
     objects = torch.from_numpy(views.objects[rows]).float()
     has_room = room != NO_ROOM
-    room_loss = (F.cross_entropy(room_logits[has_room], room[has_room])
-                 if has_room.any() else room_logits.sum() * 0.0)
+    room_loss = (
+        F.cross_entropy(room_logits[has_room], room[has_room])
+        if has_room.any()
+        else room_logits.sum() * 0.0
+    )
     loss = room_loss + config.object_loss_weight * F.binary_cross_entropy_with_logits(
-        object_logits, objects)
+        object_logits, objects
+    )
     return loss, room_logits, object_logits
 
 
 @torch.no_grad()
-def label_metrics(model: PanoramaFeatureNet, views: Views, config: FeatureConfig
-                  ) -> dict[str, float]:
+def label_metrics(
+    model: PanoramaFeatureNet, views: Views, config: FeatureConfig
+) -> dict[str, float]:
     """Loss, room accuracy (views inside a room) and micro precision / recall / F1 of the
     visible objects (threshold 0.5), with the model in eval mode."""
     was_training = model.training
@@ -70,8 +76,11 @@ def label_metrics(model: PanoramaFeatureNet, views: Views, config: FeatureConfig
         room_hits += int((room_logits.argmax(1).numpy() == room)[inside].sum())
         rooms += int(inside.sum())
         pred, true = object_logits.numpy() > 0, views.objects[rows]
-        tp, fp, fn = tp + int((pred & true).sum()), fp + int((pred & ~true).sum()), \
-            fn + int((~pred & true).sum())
+        tp, fp, fn = (
+            tp + int((pred & true).sum()),
+            fp + int((pred & ~true).sum()),
+            fn + int((~pred & true).sum()),
+        )
     model.train(was_training)
     precision = tp / max(tp + fp, 1)
     recall = tp / max(tp + fn, 1)
@@ -102,7 +111,8 @@ def pretrain_encoder(
     opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     steps_per_epoch = math.ceil(len(train) / config.batch_size)
     sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: 0.5 * (1 + math.cos(math.pi * s / (config.epochs * steps_per_epoch))))
+        opt, lambda s: 0.5 * (1 + math.cos(math.pi * s / (config.epochs * steps_per_epoch)))
+    )
     for epoch in range(config.epochs):
         model.train()
         order = rng.permutation(len(train))
@@ -118,7 +128,7 @@ def pretrain_encoder(
             loss.backward()
             opt.step()
             sched.step()
-            total += float(loss) * (end - start)
+            total += float(loss.detach()) * (end - start)
         if log is not None:
             metrics = {"train/loss": total / len(train)}
             if val is not None and len(val):
@@ -148,28 +158,32 @@ def save_encoder(path: str | os.PathLike[str], result: PretrainResult) -> Path:
     return path
 
 
-def load_encoder(path: str | os.PathLike[str], config: FeatureConfig
-                 ) -> tuple[PanoramaFeatureNet, dict[str, Any]]:
+def load_encoder(
+    path: str | os.PathLike[str], config: FeatureConfig
+) -> tuple[PanoramaFeatureNet, dict[str, Any]]:
     """The frozen encoder (eval mode, no gradients) stored at `path`, and its checkpoint
     metadata. Its architecture must match `config`'s (fields ARCH_FIELDS)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(
             f"{path}: no pretrained node encoder; pretrain one with the features_pretrain job "
-            "(or let planner_train do it: it pretrains when this file is missing)")
+            "(or let planner_train do it: it pretrains when this file is missing)"
+        )
     state = torch.load(path, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or state.get("format") != FORMAT_VERSION:
-        raise ValueError(f"{path}: not a topovln node encoder checkpoint (format "
-                         f"{FORMAT_VERSION})")
+        raise ValueError(f"{path}: not a topovln node encoder checkpoint (format {FORMAT_VERSION})")
     arch = {k: tuple(v) if isinstance(v, list) else v for k, v in state["arch"].items()}
     wanted = {k: getattr(config, k) for k in ARCH_FIELDS}
     if arch != wanted:
         diff = {k: (arch.get(k), wanted[k]) for k in ARCH_FIELDS if arch.get(k) != wanted[k]}
-        raise ValueError(f"{path}: encoder architecture differs from FeatureConfig "
-                         f"(stored, configured): {diff}")
+        raise ValueError(
+            f"{path}: encoder architecture differs from FeatureConfig (stored, configured): {diff}"
+        )
     if state["room_types"] != list(ROOM_TYPES) or state["object_names"] != list(OBJECT_NAMES):
-        raise ValueError(f"{path}: encoder labels differ from this topovln's room types / "
-                         "object categories; pretrain it again")
+        raise ValueError(
+            f"{path}: encoder labels differ from this topovln's room types / "
+            "object categories; pretrain it again"
+        )
     known = {f.name for f in fields(FeatureConfig)}
     net_config = FeatureConfig(**{k: v for k, v in arch.items() if k in known})
     model = PanoramaFeatureNet(net_config, len(ROOM_TYPES), len(OBJECT_NAMES))

@@ -1,0 +1,162 @@
+"""Controller evaluation: results.json rows, the Table 2 layout, pictures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from topovln import keys
+from topovln.envs import NavEnvConfig
+from topovln.envs.plan_follow import EXPERT_K, METRICS, PlanFollowConfig
+from topovln.evaluate.controller import (
+    ControllerEvalConfig,
+    controller_policy,
+    evaluate_controller,
+    results_table,
+    setting_name,
+    summarize,
+)
+from topovln.maps import ExplorationConfig, MapsConfig
+from topovln.modules.controller import ControllerConfig, HighLevelController
+from topovln.sim import PanoramaConfig, SimConfig
+from topovln.train import EpisodeResult, save_controller
+
+
+def result(kind: int, success: bool, steps: float = 10.0, path: float = 4.0) -> EpisodeResult:
+    metrics = dict.fromkeys(METRICS, 0.0)
+    metrics.update(
+        success=float(success), steps=steps, path_length=path, shortest_path=2.0, nodes_reached=2.0
+    )
+    return EpisodeResult(
+        env=0,
+        scene=3,
+        kind=kind,
+        task_id=0,
+        plan_length=3,
+        plan_positions=np.zeros((3, 2)),
+        metrics=metrics,
+        stopped=True,
+    )
+
+
+def test_rows_and_table_follow_the_paper_layout():
+    rows = summarize([result(0, True), result(0, False), result(2, True)], "sigma2=3", "seen")
+    rows += summarize([result(0, True), result(2, False)], "sigma2=3", "unseen")
+    rows += summarize([result(0, False)], setting_name(None), "seen")
+    pointgoal = rows[0]
+    assert (pointgoal["setting"], pointgoal["map"], pointgoal["split"]) == (
+        "sigma2=3",
+        "pointgoal",
+        "seen",
+    )
+    assert pointgoal["success"] == 0.5 and pointgoal["episodes"] == 2
+    low, high = pointgoal["success_ci"]
+    assert 0 < low < 0.5 < high < 1
+    assert pointgoal["spl"] == pytest.approx(0.5 * 2.0 / 4.0)
+    assert pointgoal["progress"] == pytest.approx(1.0)
+    assert [r["map"] for r in rows] == [
+        "pointgoal",
+        "predefined",
+        "pointgoal",
+        "predefined",
+        "pointgoal",
+    ]
+    table = results_table(rows)
+    assert "| | sigma2=3 | unbiased |" in table
+    assert "| Pointgoal | 50.0 / 100.0 | 0.0 / - |" in table
+    assert "| Predefined | 100.0 / 0.0 | - / - |" in table
+    assert setting_name(5.0) == "sigma2=5" and setting_name(2.5) == "sigma2=2.5"
+
+
+def test_evaluation_writes_results_for_every_setting_map_and_split(tmp_path_factory, tmp_path):
+    env = PlanFollowConfig(
+        nav=NavEnvConfig(sim=SimConfig(pano=PanoramaConfig(height=16, width=48)), max_steps=25),
+        maps_dir=str(tmp_path_factory.getbasetemp() / "plan-follow-maps"),
+        maps=MapsConfig(
+            exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)
+        ),
+        min_hops=1,
+    )
+    ctrl = ControllerConfig.preset(
+        "cpu",
+        pano_height=16,
+        pano_width=48,
+        conv_channels=(8,) * 4,
+        embed_dim=32,
+        classifier_hidden=(32,),
+        regressor_hidden=(32,),
+    )
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        save_controller(tmp_path / "controller.pt", ctrl, HighLevelController(ctrl))
+    cfg = ControllerEvalConfig(
+        checkpoint=str(tmp_path / "controller.pt"),
+        env=env,
+        seen_scenes=(3,),
+        unseen_scenes=(3,),
+        episodes=1,
+        sigma2s=(None, 3.0),
+        backend="serial",
+        pictures=1,
+    )
+    rows = evaluate_controller(cfg, tmp_path / "run", seed=0)
+    saved = json.loads((tmp_path / "run" / "results.json").read_text())
+    assert saved == rows and len(rows) == 2 * 3 * 2
+    keys = {(r["setting"], r["map"], r["split"]) for r in rows}
+    assert keys == {
+        (s, m, sp)
+        for s in ("unbiased", "sigma2=3")
+        for m in ("pointgoal", "ag", "predefined")
+        for sp in ("seen", "unseen")
+    }
+    for r in rows:
+        assert r["episodes"] == 1 and r["success"] in (0.0, 1.0)
+        assert r["steps"] <= 25
+    # Both settings ran the same tasks (the envs are reseeded per setting).
+    by_cell = {
+        (r["map"], r["split"]): r["shortest_path"] for r in rows if r["setting"] == "unbiased"
+    }
+    for r in rows:
+        assert r["shortest_path"] == by_cell[r["map"], r["split"]] > 0
+    assert "| AG |" in (tmp_path / "run" / "table.md").read_text()
+    pictures = sorted((tmp_path / "run" / "episodes").glob("*.png"))
+    assert len(pictures) == 2 * 3 * 2
+    with pytest.raises(FileNotFoundError, match="no such controller"):
+        evaluate_controller(
+            ControllerEvalConfig(checkpoint=str(tmp_path / "none.pt"), env=env), tmp_path / "x", 0
+        )
+
+
+class NodeReader(torch.nn.Module):
+    """C_high double: aims at the sector numbered like the subgoal panorama's painted node id."""
+
+    def forward(self, o_prev, o_curr, o_k):
+        node = o_k[:, 0, 0, 0].round().long()
+        return torch.nn.functional.one_hot(node, 24).float() * 5, torch.full((len(node), 1), 9.0)
+
+
+def test_oracle_localisation_takes_k_from_the_expert():
+    ctrl = ControllerConfig.preset("cpu", pano_height=2, pano_width=24)
+    pano = torch.arange(5.0).reshape(1, 5, 1, 1, 1).expand(1, 5, 2, 24, 4).clone()
+    td = TensorDict(
+        {
+            keys.OBS_RGB: torch.zeros(1, 2, 24, 3, dtype=torch.uint8),
+            keys.OBS_DEPTH: torch.ones(1, 2, 24, 1),
+            keys.OBS_HEADING: torch.zeros(1, 1),
+            keys.PLAN_PANO: pano,
+            keys.PLAN_LENGTH: torch.tensor([[5]]),
+            keys.PLAN_K: torch.tensor([[1]]),
+            keys.CTRL_PHI_PREV: torch.tensor([[-1]]),
+            EXPERT_K: torch.tensor([[3]]),
+        },
+        batch_size=[1],
+    )
+    with torch.no_grad():
+        learned = controller_policy(ctrl, NodeReader(), oracle_localisation=False)(td.clone())
+        oracle = controller_policy(ctrl, NodeReader(), oracle_localisation=True)(td.clone())
+    assert learned[keys.PLAN_K].item() == 1 and learned[keys.CTRL_PHI_PREV].item() == 1
+    assert oracle[keys.PLAN_K].item() == 3 and oracle[keys.CTRL_PHI_PREV].item() == 3

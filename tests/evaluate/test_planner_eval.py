@@ -1,0 +1,205 @@
+"""Planner evaluation in isolation on a synthetic dataset: results.json rows, intervals,
+CMTP-NS's missing SR / NE, the table, attention, the planner_eval job and the recipes."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from topovln.evaluate.planner import PlannerEvalConfig, PlannerModelEntry, evaluate_planners
+from topovln.jobs.planner import open_dataset
+from topovln.modules.features import FeatureConfig
+from topovln.modules.planner import PlannerConfig
+from topovln.recipes import load_recipe, recipe_from_dict
+from topovln.tracking import run_recipe
+from topovln.train.planner import PlannerTrainConfig, train_planner
+from topovln.train.planner_synthetic import synthetic_config, write_synthetic_dataset
+from topovln.viz.attention import attention_figure
+
+MODELS = {"GNN": "gnn", "CMTP": "cmtp", "CMTP-NS": "cmtp_ns"}
+RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A synthetic dataset and three tiny models trained on it for two epochs."""
+    root = tmp_path_factory.mktemp("planner-eval")
+    write_synthetic_dataset(root / "data", root / "maps", synthetic_config(), seed=1)
+    base = replace(
+        PlannerTrainConfig.preset("cpu"),
+        dataset=str(root / "data"),
+        maps_cache=str(root / "maps"),
+        epochs=2,
+        batch_size=8,
+        lr=3e-3,
+        threads=0,
+        features=FeatureConfig.preset("cpu", backbone="pixels", cache_dir=str(root / "feat")),
+    )
+    source = open_dataset(base.dataset, base.maps_cache)
+    for name, variant in MODELS.items():
+        planner = PlannerConfig.preset(
+            "cpu",
+            variant=variant,
+            d_model=32,
+            gnn_out_dim=32,
+            gnn_node_dim=32,
+            gnn_hidden=32,
+            d_ff=64,
+            n_heads=2,
+            lang_layers=1,
+            map_layers=1,
+            cross_layers=1,
+            max_steps=10,
+        )
+        torch.manual_seed(0)
+        train_planner(
+            replace(base, planner=planner, export=str(root / f"{name}.pt")),
+            source,
+            root / f"run-{name}",
+            seed=0,
+        )
+    return root, source
+
+
+def eval_config(root: Path, **overrides) -> PlannerEvalConfig:
+    models = tuple(PlannerModelEntry(name, str(root / f"{name}.pt")) for name in MODELS)
+    base = dict(
+        dataset=str(root / "data"),
+        maps_cache=str(root / "maps"),
+        models=models,
+        bootstrap_resamples=200,
+        attention_episodes=2,
+    )
+    return PlannerEvalConfig(**{**base, **overrides})
+
+
+@pytest.fixture(scope="module")
+def evaluated(trained, tmp_path_factory):
+    root, source = trained
+    out = tmp_path_factory.mktemp("evaluated")
+    return out, evaluate_planners(eval_config(root), source, out, seed=0)
+
+
+def test_rows_intervals_and_the_no_stop_ablation(trained, evaluated):
+    _, source = trained
+    tmp_path, result = evaluated
+    rows = json.loads((tmp_path / "results.json").read_text())
+    assert rows == json.loads(json.dumps(result.rows))
+    assert len(rows) == 3 * 2 * 2
+    assert {(r["model"], r["map"], r["split"]) for r in rows} == {
+        (m, k, s) for m in MODELS for k in ("ag", "predefined") for s in ("val_seen", "val_unseen")
+    }
+    counts = {
+        (k, s): sum(ep.node_path(k) is not None for ep in source.episodes(s))
+        for k in ("ag", "predefined")
+        for s in ("val_seen", "val_unseen")
+    }
+    for r in rows:
+        assert r["episodes"] == counts[(r["map"], r["split"])]
+        assert r["os_ci"][0] <= r["os"] <= r["os_ci"][1]
+        if r["model"] == "CMTP-NS":
+            assert r["sr"] is None and r["ne"] is None and r["sr_ci"] is None
+        else:
+            assert 0 <= r["sr"] <= r["os"] <= 1 and r["ne"] >= 0
+            assert r["sr_ci"][0] <= r["sr"] <= r["sr_ci"][1]
+            assert r["ne_ci"][0] <= r["ne"] <= r["ne_ci"][1]
+    plans = json.loads((tmp_path / "plans.json").read_text())
+    ns = plans["CMTP-NS"]["ag"]["val_seen"]
+    assert all(len(p) == 11 for p in ns.values())  # never stops: start + max_steps nodes
+    table = (tmp_path / "table.md").read_text()
+    assert "| AG | CMTP |" in table and "| Predefined | GNN |" in table
+    assert "| AG | CMTP-NS | - |" in table
+
+
+def test_attention_rows_are_distributions_over_the_words(trained, evaluated, tmp_path):
+    root, source = trained
+    _, result = evaluated
+    assert len(result.attention) == 2
+    for ex in result.attention:
+        assert ex.attention.shape == (len(ex.plan_xy), len(ex.words))
+        np.testing.assert_allclose(ex.attention.sum(1), 1.0, rtol=1e-5)
+        img = attention_figure(
+            source.house(ex.scene_id),
+            ex.plan_xy,
+            ex.words,
+            ex.attention,
+            ex.goal,
+            ex.reference,
+            "t",
+        )
+        assert img.ndim == 3 and img.dtype == np.uint8 and (img < 250).mean() > 0.05
+    with pytest.raises(ValueError, match="attention pictures need a cmtp variant"):
+        evaluate_planners(eval_config(root, attention_model="GNN"), source, tmp_path / "x", 0)
+
+
+def test_planner_eval_job_writes_results_and_pictures(trained, tmp_path):
+    root, _ = trained
+    cfg = eval_config(root, kinds=("ag",), splits=("val_unseen",))
+    recipe = recipe_from_dict(
+        {
+            "job": "planner_eval",
+            "name": "planner_eval",
+            "runs_dir": str(tmp_path),
+            "tracking": {"backends": ["csv"]},
+            "dataset": cfg.dataset,
+            "maps_cache": cfg.maps_cache,
+            "models": [{"name": m.name, "checkpoint": m.checkpoint} for m in cfg.models],
+            "kinds": ["ag"],
+            "splits": ["val_unseen"],
+            "bootstrap_resamples": 100,
+            "attention_episodes": 1,
+        },
+        "test",
+    )
+    run_dir, summary = run_recipe(recipe)
+    rows = json.loads((run_dir / "results.json").read_text())
+    assert {"model", "map", "split", "sr", "os", "ne", "episodes"} <= set(rows[0])
+    assert summary["attention_pictures"] == 1
+    assert len(list((run_dir / "images" / "attention").glob("ag_episode*.png"))) == 1
+    again, _ = run_recipe(recipe)  # same seed, same results
+    assert json.loads((again / "results.json").read_text()) == rows
+
+
+def test_planner_recipes_load():
+    for name, variant in [
+        ("planner_cmtp", "cmtp"),
+        ("planner_cmtp_bce", "cmtp_bce"),
+        ("planner_cmtp_r", "cmtp_r"),
+        ("planner_cmtp_ns", "cmtp_ns"),
+        ("planner_gnn", "gnn"),
+    ]:
+        recipe = load_recipe(RECIPES / f"{name}.yaml")
+        assert recipe.job == "planner_train" and recipe.config.planner.variant == variant
+        assert recipe.config.planner.d_model == 128  # the cpu preset
+    evaluation = load_recipe(RECIPES / "planner_eval.yaml")
+    assert [m.name for m in evaluation.config.models] == [
+        "GNN",
+        "CMTP",
+        "CMTP-BCE",
+        "CMTP-R",
+        "CMTP-NS",
+    ]
+    exports = {
+        load_recipe(RECIPES / f"{n}.yaml").config.export
+        for n in (
+            "planner_cmtp",
+            "planner_cmtp_bce",
+            "planner_cmtp_r",
+            "planner_cmtp_ns",
+            "planner_gnn",
+        )
+    }
+    assert {m.checkpoint for m in evaluation.config.models} == exports

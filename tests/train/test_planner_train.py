@@ -1,0 +1,250 @@
+"""Planner training on a synthetic dataset folder: batching, skipping, the loop, checkpoints,
+exact resume, export."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from topovln import keys
+from topovln.jobs.planner import open_dataset
+from topovln.modules.features import FeatureConfig, build_extractor
+from topovln.modules.planner import PLAN_START, PLAN_TARGET, PlannerConfig
+from topovln.train.planner import (
+    PlannerTrainConfig,
+    load_planner,
+    plan_outcomes,
+    read_planner_checkpoint,
+    train_planner,
+    warmup_linear,
+)
+from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
+from topovln.train.planner_synthetic import synthetic_config, write_synthetic_dataset
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("planner-data")
+    write_synthetic_dataset(root / "data", root / "maps", synthetic_config(), seed=0)
+    return root
+
+
+def tiny_planner(**overrides) -> PlannerConfig:
+    base = dict(
+        d_model=32,
+        gnn_out_dim=32,
+        gnn_node_dim=32,
+        gnn_hidden=32,
+        gnn_edge_in_dim=8,
+        gnn_edge_dim=16,
+        gnn_global_dim=16,
+        d_ff=64,
+        n_heads=2,
+        lang_layers=1,
+        map_layers=1,
+        cross_layers=1,
+        max_steps=8,
+        n_traj_positions=32,
+    )
+    return PlannerConfig.preset("cpu", **{**base, **overrides})
+
+
+def train_config(dataset, **overrides) -> PlannerTrainConfig:
+    base = dict(
+        dataset=str(dataset / "data"),
+        maps_cache=str(dataset / "maps"),
+        epochs=2,
+        batch_size=8,
+        lr=3e-3,
+        threads=0,
+        planner=tiny_planner(),
+        features=FeatureConfig.preset("cpu", backbone="pixels", cache_dir=str(dataset / "feat")),
+    )
+    return replace(PlannerTrainConfig.preset("cpu"), **{**base, **overrides})
+
+
+def test_batches_pad_maps_tokens_and_paths(dataset):
+    cfg = train_config(dataset)
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    extractor = build_extractor(cfg.features)
+    data = load_planner_data(
+        source, "train", ("ag", "predefined"), extractor, cfg.features.cache_dir, max_tokens=10
+    )
+    rows, batch = next(data.batches(5))
+    assert batch.batch_size == (5,) and rows.tolist() == [0, 1, 2, 3, 4]
+    for i, row in enumerate(rows):
+        sample, topo = data.samples[row], data.topo(row)
+        n, e = topo.num_nodes, len(topo.edges)
+        assert batch[keys.MAP_NODE_MASK][i].sum() == n and batch[keys.MAP_EDGE_MASK][i].sum() == e
+        torch.testing.assert_close(batch[keys.MAP_EDGE_INDEX][i, :e], torch.as_tensor(topo.edges))
+        path = batch[PLAN_TARGET][i]
+        assert path[: len(sample.path)].tolist() == list(sample.path)
+        assert (path[len(sample.path) :] == -1).all() and batch[PLAN_START][i] == sample.path[0]
+        assert batch[keys.INSTR_MASK][i].sum() == len(sample.tokens) <= 10
+        assert batch[keys.MAP_NODE_FEAT].shape[-1] == extractor.dim
+    assert batch[keys.EPISODE_ID].tolist() == [data.samples[r].episode.episode_id for r in rows]
+    # A shuffled pass covers every sample once; a lone last sample joins the batch before.
+    seen = [r for rows, _ in data.batches(len(data) - 1, np.random.default_rng(0)) for r in rows]
+    assert sorted(seen) == list(range(len(data)))
+    assert len(list(data.batches(len(data) - 1))) == 1
+
+
+def test_discarded_and_too_long_paths_are_skipped_per_kind(dataset):
+    source = open_dataset(dataset / "data", dataset / "maps")
+    episodes = source.episodes("train")
+    kinds = ("ag", "predefined")
+    _, before = episode_samples(episodes, kinds, 200)
+    i, ep = next(
+        (i, e) for i, e in enumerate(episodes) if all(e.node_path(k) is not None for k in kinds)
+    )
+    episodes[i] = replace(ep, node_paths={**ep.node_paths, "predefined": None})
+    samples, skipped = episode_samples(episodes, kinds, 200, max_path_nodes=3)
+    assert [s.kind for s in samples if s.episode.episode_id == ep.episode_id] in ([], ["ag"])
+    assert skipped["discarded_predefined"] == before.get("discarded_predefined", 0) + 1
+    assert all(len(s.path) <= 3 for s in samples) and skipped.get("too_long_ag", 0) > 0
+    assert map_kinds("both") == kinds
+    with pytest.raises(ValueError, match="map_kind='r2r'"):
+        map_kinds("r2r")
+
+
+def test_goal_distances_and_plan_outcomes(dataset):
+    cfg = train_config(dataset)
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    data = load_planner_data(
+        source,
+        "val_seen",
+        ("ag",),
+        build_extractor(cfg.features),
+        cfg.features.cache_dir,
+        max_tokens=50,
+    )
+    sample, topo = data.samples[0], data.topo(0)
+    grid = source.grid(sample.episode.scene_id)
+    goal = np.asarray(sample.episode.goal_position)
+    nodes = list(sample.path)
+    expected = [grid.geodesic_distance(topo.positions[n], goal) for n in nodes]
+    np.testing.assert_allclose(data.goal_distance(0, nodes), expected)
+    every = np.arange(topo.num_nodes)  # a "plan" through every node: all sides of the radius
+    screened, exact = data.plan_goal_distances(0, every), data.goal_distance(0, every)
+    radius = sample.episode.goal_radius
+    assert ((screened < radius) == (exact < radius)).all() and screened[-1] == exact[-1]
+    assert (exact < radius).any() and (exact >= radius).any()
+    plans = [np.array(s.path) for s in data.samples]  # the ground truth ends at the goal
+    out = plan_outcomes(data, plans)
+    assert out["sr"].mean() == 1.0 and out["os"].mean() == 1.0 and out["ne"].max() < 0.5
+    starts = [p[:1] for p in plans]
+    far = plan_outcomes(data, starts)
+    assert (far["sr"] <= far["os"]).all()
+    np.testing.assert_allclose(
+        far["ne"],
+        [
+            d.goal_distance(i, p)[-1]
+            for i, p, d in zip(range(len(data)), starts, [data] * len(data), strict=True)
+        ],
+    )
+
+
+def test_warmup_linear_schedule():
+    f = warmup_linear(4, 10)
+    assert [round(f(s), 3) for s in range(11)] == [
+        0.25,
+        0.5,
+        0.75,
+        1.0,
+        1.0,
+        0.833,
+        0.667,
+        0.5,
+        0.333,
+        0.167,
+        0.0,
+    ]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"map_kind": "r2r"}, "map_kind='r2r'"),
+        ({"batch_size": 1}, "batch_size=1"),
+        ({"select": "first"}, "select='first'"),
+        ({"warmup_fraction": 1.0}, "warmup_fraction=1.0"),
+    ],
+)
+def test_config_rejects_bad_values(dataset, overrides, message):
+    with pytest.raises(ValueError, match=message):
+        train_config(dataset, **overrides)
+
+
+@pytest.mark.parametrize("variant", ["cmtp", "gnn"])
+def test_training_checkpoints_and_exact_resume(dataset, tmp_path, variant):
+    cfg = train_config(
+        dataset,
+        planner=tiny_planner(variant=variant),
+        epochs=3,
+        map_kind="both",
+        export=str(tmp_path / "export" / "model.pt"),
+    )
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    logged = []
+    torch.manual_seed(0)
+    summary = train_planner(
+        cfg, source, tmp_path / "full", seed=0, log=lambda m, s: logged.append((s, dict(m)))
+    )
+    ckpt = tmp_path / "full" / "checkpoints"
+    assert (ckpt / "last.pt").is_file() and (ckpt / "best.pt").is_file()
+    episodes = source.episodes("train")
+    kept = sum(ep.node_path(k) is not None for ep in episodes for k in ("ag", "predefined"))
+    assert summary["train_samples"] == kept > len(episodes) and summary["variant"] == variant
+    assert np.isfinite(summary["final_train_loss"]) and 0 <= summary["final_val_sr"] <= 1
+    assert any("epoch/val_accuracy" in m for _, m in logged)
+    state = read_planner_checkpoint(ckpt / "last.pt")
+    assert state["epoch"] == 2 and len(state["history"]) == 3
+    model, pcfg, fcfg, meta = load_planner(tmp_path / "export" / "model.pt")
+    assert pcfg.variant == variant and fcfg.backbone == "pixels" and meta["map_kind"] == "both"
+    assert not model.training
+
+    class Crash(Exception):
+        pass
+
+    epochs_done = []
+
+    def crash_in_epoch_2(metrics, step):
+        if "epoch/val_loss" in metrics:
+            epochs_done.append(step)
+        elif len(epochs_done) == 2:
+            raise Crash  # in the first step of the third epoch, after epoch 2's checkpoint
+
+    torch.manual_seed(0)
+    with pytest.raises(Crash):
+        train_planner(
+            replace(cfg, export=None), source, tmp_path / "part", seed=0, log=crash_in_epoch_2
+        )
+    torch.manual_seed(123)  # resuming restores the RNG states; the global seed must not matter
+    resumed = train_planner(
+        replace(cfg, resume=str(tmp_path / "part/checkpoints/last.pt"), export=None),
+        source,
+        tmp_path / "resumed",
+        seed=0,
+    )
+    a = read_planner_checkpoint(ckpt / "last.pt")
+    b = read_planner_checkpoint(tmp_path / "resumed/checkpoints/last.pt")
+    for name, value in a["model"].items():
+        torch.testing.assert_close(b["model"][name], value, rtol=0, atol=0)
+    assert a["history"][-1]["val_loss"] == b["history"][-1]["val_loss"]
+    assert resumed["final_val_loss"] == summary["final_val_loss"]
+    other = replace(
+        cfg, planner=tiny_planner(variant=variant, d_ff=32), resume=str(ckpt / "last.pt")
+    )
+    with pytest.raises(ValueError, match="another planner config"):
+        train_planner(other, source, tmp_path / "bad", seed=0)

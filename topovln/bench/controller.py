@@ -1,0 +1,99 @@
+"""``topovln bench controller``: DAgger collection frames/s with 1 and 2 collector workers and
+C_high training samples/s, all measured in one run on the preset's sizes.
+
+Collection runs the real collection policy (controller + DAgger mixing at beta 0.5, fresh
+C_high weights) in ``PlanFollowEnv`` with expert labels, through ``MultiSyncCollector``; the
+first batch of each collector (process start, shader compilation, first resets) is timed
+separately as ``startup_s``. Training runs ``ControllerLoss`` + AdamW on samples made from the
+collected frames.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import replace
+
+import torch
+
+from topovln.modules.controller import ControllerLoss, HighLevelController
+from topovln.train.collection import build_collection_policy, make_collector
+from topovln.train.controller import DaggerConfig
+from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
+from topovln.world import generate_house, scene_id
+
+
+def bench_controller(
+    scene_seed: int = 0,
+    preset: str = "cpu",
+    seed: int = 0,
+    batches: int = 4,
+    train_steps: int = 30,
+) -> dict:
+    """Frames/s of 1- and 2-worker collection and training samples/s (one JSON-ready dict)."""
+    base = DaggerConfig.preset(preset)
+    base.env.map_store().get(generate_house(scene_seed), scene_id(scene_seed), base.env.maps_seed)
+    c_high = HighLevelController(base.controller).eval()
+    policy, mixing, localisation = build_collection_policy(base.controller, c_high, seed)
+    mixing.set_beta(0.5)
+    localisation.set_enabled(False)
+    out: dict = {
+        "preset": preset,
+        "scene_seed": scene_seed,
+        "pano": [base.controller.pano_height, base.controller.pano_width],
+        "envs_per_worker": base.envs_per_worker,
+    }
+    frames = []
+    for workers in (1, 2):
+        cfg = replace(
+            base,
+            workers=workers,
+            train_scenes=(scene_seed,),
+            frames_per_batch=base.frames_per_batch // 2 * workers,
+        )
+        collector = make_collector(cfg, policy, [seed + w for w in range(workers)])
+        try:
+            collector.update_policy_weights_()
+            it = iter(collector)
+            t0 = time.perf_counter()
+            next(it)
+            out[f"startup_s_{workers}w"] = round(time.perf_counter() - t0, 2)
+            n, t0 = 0, time.perf_counter()
+            for _ in range(batches):
+                batch = next(it)
+                n += batch.numel()
+                frames.append(frames_to_samples(batch, base.env.depth_scale, 0))
+            out[f"collect_fps_{workers}w"] = round(n / (time.perf_counter() - t0), 2)
+        finally:
+            collector.shutdown()
+    out["collect_speedup_2w"] = round(out["collect_fps_2w"] / out["collect_fps_1w"], 3)
+    out.update(_train_rate(base, torch.cat(frames), train_steps))
+    return out
+
+
+def _train_rate(cfg: DaggerConfig, samples, steps: int) -> dict:
+    torch.set_num_threads(cfg.torch_threads)
+    c_high = HighLevelController(cfg.controller)
+    loss_fn = ControllerLoss(c_high, cfg.controller)
+    optimiser = torch.optim.AdamW(c_high.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    with tempfile.TemporaryDirectory() as tmp:
+        buffer = make_buffer(tmp, len(samples), min(cfg.batch_size, len(samples)))
+        buffer.extend(samples)
+
+        def step() -> None:
+            out = loss_fn(*sample_inputs(buffer.sample()))
+            optimiser.zero_grad(set_to_none=True)
+            out["loss"].backward()
+            optimiser.step()
+
+        step()  # warm-up
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step()
+        elapsed = time.perf_counter() - t0
+    return {
+        "train_samples_per_s": round(steps * buffer.batch_size / elapsed, 2),
+        "train_batch_size": buffer.batch_size,
+        "train_threads": cfg.torch_threads,
+        "samples_collected": len(samples),
+    }
