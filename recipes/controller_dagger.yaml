@@ -26,6 +26,6 @@ torch_threads: 1
 env:
   maps_dir: cache/maps-32x96
   task_probs: [0.2, 0.4, 0.4]     # pointgoal, ag, predefined
-  nav: {max_steps: 300}
+  nav: {max_steps: 300, sim: {sliding: true}}
   expert: {lookahead: 1.0}
 controller: {sigma2: 3.0, localisation_threshold: 0.5}

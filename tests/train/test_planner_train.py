@@ -243,6 +243,9 @@ def test_training_checkpoints_and_exact_resume(dataset, tmp_path, variant):
         torch.testing.assert_close(b["model"][name], value, rtol=0, atol=0)
     assert a["history"][-1]["val_loss"] == b["history"][-1]["val_loss"]
     assert resumed["final_val_loss"] == summary["final_val_loss"]
+    assert (tmp_path / "resumed/checkpoints/best.pt").is_file()
+    with pytest.raises(ValueError, match="already finished epoch 2 of epochs=3"):
+        train_planner(replace(cfg, resume=str(ckpt / "last.pt")), source, tmp_path / "x", seed=0)
     other = replace(
         cfg, planner=tiny_planner(variant=variant, d_ff=32), resume=str(ckpt / "last.pt")
     )

@@ -282,27 +282,30 @@ def episode_picture(house, result: EpisodeResult, success_radius: float) -> np.n
     canvas.point(top, trace.positions[-1], (0, 0, 120), 6)
     m = result.metrics
     title = (
-        f"{TASKS[result.kind]} house {result.scene} task {result.task_id}: "
-        f"{'SUCCESS' if m['success'] else 'failure'}, {int(m['steps'])} steps, "
-        f"final distance {m['distance_to_goal']:.2f} m"
+        f"{TASKS[result.kind]} plan of {result.plan_length} nodes, house {result.scene}, task "
+        f"{result.task_id}: {'SUCCESS' if m['success'] else 'failure'} after {int(m['steps'])} "
+        f"steps, {int(m['collisions'])} collisions, final distance {m['distance_to_goal']:.2f} m"
     )
-    cv2.putText(top, title, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    header = np.full((28, top.shape[1], 3), 255, np.uint8)
+    cv2.putText(header, title, (8, 19), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
     n = len(trace.rgb)
+    scale = max(1, 480 // trace.rgb[0].shape[1])
     strips = []
     for t in sorted({0, n // 2, n - 1}):
-        label = f"step {t}: subgoal {trace.subgoals[t]}, chosen sector {trace.sectors[t]}"
+        sector = trace.sectors[t]
+        label = f"step {t}: subgoal {trace.subgoals[t]}, sector {sector if sector >= 0 else '-'}"
         strips.append(
             panorama_strip(
                 trace.rgb[t],
                 trace.depth[t],
-                scale=2,
+                scale=scale,
                 title=label,
-                arrow_sector=None if trace.sectors[t] < 0 else trace.sectors[t],
+                arrow_sector=None if sector < 0 else sector,
             )
         )
     width = max(top.shape[1], *(s.shape[1] for s in strips))
     rows = [
         np.pad(a, ((0, 0), (0, width - a.shape[1]), (0, 0)), constant_values=255)
-        for a in (top, *strips)
+        for a in (header, top, *strips)
     ]
     return np.concatenate(rows, axis=0)

@@ -157,12 +157,15 @@ class DaggerConfig:
         iterations, sized for two CPU cores (< 45 min); "paper": the paper's C_high, 144 x 576
         panoramas and 2M offline samples (about 1.2 MB a sample on disk: size buffer_size to
         the disk)."""
+        # A blocked FORWARD slides along the obstacle, as in VLN-CE (Habitat's allow_sliding).
+        # Without it a blocked step leaves the observation unchanged, so a deterministic
+        # controller repeats it until the step limit (measured: ~230 of 260 steps collisions).
         if name == "cpu":
             pano = PanoramaConfig.preset("cpu", height=32, width=96)
             return cls(
                 controller=ControllerConfig.preset("cpu", pano_height=32, pano_width=96),
                 env=PlanFollowConfig(
-                    nav=NavEnvConfig(sim=SimConfig(pano=pano), max_steps=300),
+                    nav=NavEnvConfig(sim=SimConfig(pano=pano, sliding=True), max_steps=300),
                     maps_dir="cache/maps-32x96",
                 ),
             )
@@ -170,7 +173,7 @@ class DaggerConfig:
             pano = PanoramaConfig.preset("paper")
             return cls(
                 controller=ControllerConfig.preset("paper"),
-                env=PlanFollowConfig(nav=NavEnvConfig(sim=SimConfig(pano=pano))),
+                env=PlanFollowConfig(nav=NavEnvConfig(sim=SimConfig(pano=pano, sliding=True))),
                 train_scenes=tuple(range(61)),
                 eval_scenes=(0, 1, 2, 3),
                 workers=8,

@@ -376,9 +376,18 @@ def train_planner(
         torch.set_rng_state(state["torch_rng"])
         history = list(state["history"])
         first_epoch = state["epoch"] + 1
+        if first_epoch >= config.epochs:
+            raise ValueError(
+                f"{config.resume}: the checkpoint already finished epoch {state['epoch']} of "
+                f"epochs={config.epochs}; raise epochs to train on"
+            )
 
     key = "sr" if stop_aware(pcfg.variant) else "os"
     ckpt_dir = Path(out_dir) / "checkpoints"
+    previous_best = None if config.resume is None else Path(config.resume).with_name("best.pt")
+    if previous_best is not None and previous_best.is_file():
+        with atomic_path(ckpt_dir / "best.pt") as tmp:  # the best epoch may predate the resume
+            shutil.copyfile(previous_best, tmp)
     step = first_epoch * steps_per_epoch
     train_time = 0.0
     for epoch in range(first_epoch, config.epochs):
@@ -431,10 +440,6 @@ def train_planner(
         if metrics[f"val_{key}"] >= max(h[f"val_{key}"] for h in history):
             save_planner_checkpoint(ckpt_dir / "best.pt", state)
 
-    if not history:
-        raise ValueError(
-            f"train_planner: nothing to do (resumed at epoch {first_epoch}, epochs={config.epochs})"
-        )
     best = max(history, key=lambda h: (h[f"val_{key}"], h["epoch"]))
     chosen = ckpt_dir / ("best.pt" if config.select == "best" else "last.pt")
     if config.export is not None:
