@@ -1,2 +1,3 @@
 """topovln: vision-and-language navigation with topological maps on TorchRL."""
+
 __version__ = "0.1.0"

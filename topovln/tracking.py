@@ -71,8 +71,9 @@ class Run:
     Create with `Run.create(...)` (or `Run.from_recipe(recipe)`); `dir` is the run directory.
     """
 
-    def __init__(self, dir: Path, loggers: Mapping[str, Any], prefix: str = "",
-                 owns_loggers: bool = True) -> None:
+    def __init__(
+        self, dir: Path, loggers: Mapping[str, Any], prefix: str = "", owns_loggers: bool = True
+    ) -> None:
         self.dir = dir
         self.prefix = prefix  # metric and media names of a stage start with it
         self._loggers = dict(loggers)  # backend name -> TorchRL Logger

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +24,7 @@ from topovln.evaluate.controller import (
 )
 from topovln.maps import ExplorationConfig, MapsConfig
 from topovln.modules.controller import ControllerConfig, HighLevelController
-from topovln.sim import PanoramaConfig, SimConfig
+from topovln.sim import Action, PanoramaConfig, SimConfig
 from topovln.train import EpisodeResult, save_controller
 
 
@@ -72,15 +74,22 @@ def test_rows_and_table_follow_the_paper_layout():
     assert setting_name(5.0) == "sigma2=5" and setting_name(2.5) == "sigma2=2.5"
 
 
-def test_evaluation_writes_results_for_every_setting_map_and_split(tmp_path_factory, tmp_path):
-    env = PlanFollowConfig(
-        nav=NavEnvConfig(sim=SimConfig(pano=PanoramaConfig(height=16, width=48)), max_steps=25),
+@pytest.fixture(scope="module")
+def small_env(tmp_path_factory) -> PlanFollowConfig:
+    return PlanFollowConfig(
+        nav=NavEnvConfig(
+            sim=SimConfig(pano=PanoramaConfig(height=16, width=48), sliding=True), max_steps=25
+        ),
         maps_dir=str(tmp_path_factory.getbasetemp() / "plan-follow-maps"),
         maps=MapsConfig(
             exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)
         ),
         min_hops=1,
     )
+
+
+@pytest.fixture(scope="module")
+def untrained_controller(tmp_path_factory) -> Path:
     ctrl = ControllerConfig.preset(
         "cpu",
         pano_height=16,
@@ -90,11 +99,19 @@ def test_evaluation_writes_results_for_every_setting_map_and_split(tmp_path_fact
         classifier_hidden=(32,),
         regressor_hidden=(32,),
     )
+    path = tmp_path_factory.mktemp("controller") / "controller.pt"
     with torch.random.fork_rng():
         torch.manual_seed(0)
-        save_controller(tmp_path / "controller.pt", ctrl, HighLevelController(ctrl))
+        save_controller(path, ctrl, HighLevelController(ctrl))
+    return path
+
+
+def test_evaluation_writes_results_for_every_setting_map_and_split(
+    small_env, untrained_controller, tmp_path
+):
+    env = small_env
     cfg = ControllerEvalConfig(
-        checkpoint=str(tmp_path / "controller.pt"),
+        checkpoint=str(untrained_controller),
         env=env,
         seen_scenes=(3,),
         unseen_scenes=(3,),
@@ -139,6 +156,25 @@ class NodeReader(torch.nn.Module):
         return torch.nn.functional.one_hot(node, 24).float() * 5, torch.full((len(node), 1), 9.0)
 
 
+def test_the_oracle_controller_succeeds_in_the_real_env(small_env, untrained_controller, tmp_path):
+    """With the expert's directions and localisation the rest of the pipeline (C_low, kinematics,
+    plan finishing, success test) must succeed: a failure here is no learning problem."""
+    cfg = ControllerEvalConfig(
+        checkpoint=str(untrained_controller),
+        env=replace(small_env, nav=replace(small_env.nav, max_steps=120)),
+        seen_scenes=(3,),
+        unseen_scenes=(),
+        episodes=2,
+        sigma2s=(None,),
+        backend="serial",
+        pictures=0,
+        oracle="controller",
+    )
+    rows = evaluate_controller(cfg, tmp_path / "run", seed=0)
+    assert [r["map"] for r in rows] == ["pointgoal", "ag", "predefined"]
+    assert all(r["success"] == 1.0 for r in rows), json.dumps(rows)
+
+
 def test_oracle_localisation_takes_k_from_the_expert():
     ctrl = ControllerConfig.preset("cpu", pano_height=2, pano_width=24)
     pano = torch.arange(5.0).reshape(1, 5, 1, 1, 1).expand(1, 5, 2, 24, 4).clone()
@@ -156,7 +192,37 @@ def test_oracle_localisation_takes_k_from_the_expert():
         batch_size=[1],
     )
     with torch.no_grad():
-        learned = controller_policy(ctrl, NodeReader(), oracle_localisation=False)(td.clone())
-        oracle = controller_policy(ctrl, NodeReader(), oracle_localisation=True)(td.clone())
+        learned = controller_policy(ctrl, NodeReader(), oracle="none")(td.clone())
+        oracle = controller_policy(ctrl, NodeReader(), oracle="localisation")(td.clone())
     assert learned[keys.PLAN_K].item() == 1 and learned[keys.CTRL_PHI_PREV].item() == 1
     assert oracle[keys.PLAN_K].item() == 3 and oracle[keys.CTRL_PHI_PREV].item() == 3
+
+
+def test_oracle_controller_follows_the_expert_direction_and_localisation():
+    ctrl = ControllerConfig.preset("cpu", pano_height=2, pano_width=24, sigma2=None)
+    td = TensorDict(
+        {
+            keys.OBS_RGB: torch.zeros(2, 2, 24, 3, dtype=torch.uint8),
+            keys.OBS_DEPTH: torch.ones(2, 2, 24, 1),
+            keys.OBS_HEADING: torch.zeros(2, 1),
+            keys.PLAN_PANO: torch.zeros(2, 5, 2, 24, 4),
+            keys.PLAN_LENGTH: torch.tensor([[5], [5]]),
+            keys.PLAN_K: torch.tensor([[1], [1]]),
+            keys.CTRL_PHI_PREV: torch.tensor([[-1], [-1]]),
+            EXPERT_K: torch.tensor([[2], [5]]),
+            keys.EXPERT_PHI: torch.tensor([0, -1]),
+            keys.EXPERT_RHO: torch.tensor([2.0, 0.0]),
+        },
+        batch_size=[2],
+    )
+    with torch.no_grad():
+        out = controller_policy(ctrl, NodeReader(), oracle="controller")(td)
+    # Facing sector 0 with the waypoint in sector 0: forward; the finished plan stops.
+    assert out[keys.ACTION].tolist() == [int(Action.FORWARD), int(Action.STOP)]
+    assert out[keys.PLAN_K].flatten().tolist() == [2, 5]
+    assert out[keys.CTRL_PHI_PREV][0].item() == 0
+
+
+def test_unknown_oracle_is_an_error():
+    with pytest.raises(ValueError, match="oracle='perfect'"):
+        ControllerEvalConfig(oracle="perfect")

@@ -13,41 +13,21 @@ import torch
 
 from topovln.evaluate.planner import PlannerEvalConfig, PlannerModelEntry, evaluate_planners
 from topovln.jobs.planner import open_dataset
-from topovln.modules.features import FeatureConfig
 from topovln.modules.planner import PlannerConfig
 from topovln.recipes import load_recipe, recipe_from_dict
 from topovln.tracking import run_recipe
-from topovln.train.planner import PlannerTrainConfig, train_planner
-from topovln.train.planner_synthetic import synthetic_config, write_synthetic_dataset
+from topovln.train.planner import train_planner
 from topovln.viz.attention import attention_figure
 
 MODELS = {"GNN": "gnn", "CMTP": "cmtp", "CMTP-NS": "cmtp_ns"}
 RECIPES = Path(__file__).resolve().parents[2] / "recipes"
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
+def trained(synthetic_planner_dataset, planner_train_config):
     """A synthetic dataset and three tiny models trained on it for two epochs."""
-    root = tmp_path_factory.mktemp("planner-eval")
-    write_synthetic_dataset(root / "data", root / "maps", synthetic_config(), seed=1)
-    base = replace(
-        PlannerTrainConfig.preset("cpu"),
-        dataset=str(root / "data"),
-        maps_cache=str(root / "maps"),
-        epochs=2,
-        batch_size=8,
-        lr=3e-3,
-        threads=0,
-        features=FeatureConfig.preset("cpu", backbone="pixels", cache_dir=str(root / "feat")),
-    )
+    root = synthetic_planner_dataset("planner-eval", seed=1)
+    base = planner_train_config(root)
     source = open_dataset(base.dataset, base.maps_cache)
     for name, variant in MODELS.items():
         planner = PlannerConfig.preset(

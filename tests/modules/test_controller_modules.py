@@ -40,15 +40,6 @@ def random_panos(rng: np.random.Generator, *shape: int) -> torch.Tensor:
     return torch.from_numpy(rng.random(shape, dtype=np.float32))
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny models run far faster on one thread when other processes share the two cores."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 # --- config -----------------------------------------------------------------------------------
 
 

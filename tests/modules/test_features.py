@@ -35,14 +35,6 @@ from topovln.world.house import ROOM_TYPES, SEMANTIC_DOOR, SEMANTIC_WALL, catego
 H, W = 16, 48
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def tiny_config(tmp_path, **overrides) -> FeatureConfig:
     base = dict(
         feat_dim=16,

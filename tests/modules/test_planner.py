@@ -33,15 +33,6 @@ CMTP_VARIANTS = [v for v in VARIANTS if v != "gnn"]
 F_DIM = 16
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """These models are tiny: a second intra-op thread only adds spin-waiting on a busy machine."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def cpu_config(**overrides) -> PlannerConfig:
     base = dict(node_feat_dim=F_DIM, vocab_size=50, max_instr_len=32, dropout=0.0)
     return PlannerConfig.preset("cpu", **{**base, **overrides})

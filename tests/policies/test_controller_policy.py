@@ -45,15 +45,6 @@ NEAR = 0.2
 CFG = ControllerConfig.preset("cpu", max_advances=2, localisation_threshold=0.5)
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny models run far faster on one thread when other processes share the two cores."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 class StubHigh(nn.Module):
     """C_high test double: node id = value painted in a panorama; outputs looked up per node."""
 

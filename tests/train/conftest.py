@@ -4,7 +4,6 @@ collection. Maps are built once per session in pytest's temporary folder."""
 from __future__ import annotations
 
 import pytest
-import torch
 
 from topovln.envs import NavEnvConfig
 from topovln.envs.plan_follow import PlanFollowConfig
@@ -12,15 +11,6 @@ from topovln.maps import ExplorationConfig, MapsConfig
 from topovln.modules.controller import ControllerConfig
 from topovln.sim import PanoramaConfig, SimConfig
 from topovln.train import DaggerConfig
-
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny models run far faster on one thread when other processes share the two cores."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="session")

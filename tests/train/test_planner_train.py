@@ -11,7 +11,7 @@ import torch
 
 from topovln import keys
 from topovln.jobs.planner import open_dataset
-from topovln.modules.features import FeatureConfig, build_extractor
+from topovln.modules.features import build_extractor
 from topovln.modules.planner import PLAN_START, PLAN_TARGET, PlannerConfig
 from topovln.train.planner import (
     PlannerTrainConfig,
@@ -22,22 +22,11 @@ from topovln.train.planner import (
     warmup_linear,
 )
 from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
-from topovln.train.planner_synthetic import synthetic_config, write_synthetic_dataset
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 @pytest.fixture(scope="module")
-def dataset(tmp_path_factory):
-    root = tmp_path_factory.mktemp("planner-data")
-    write_synthetic_dataset(root / "data", root / "maps", synthetic_config(), seed=0)
-    return root
+def dataset(synthetic_planner_dataset):
+    return synthetic_planner_dataset("planner-data", seed=0)
 
 
 def tiny_planner(**overrides) -> PlannerConfig:
@@ -60,21 +49,17 @@ def tiny_planner(**overrides) -> PlannerConfig:
     return PlannerConfig.preset("cpu", **{**base, **overrides})
 
 
-def train_config(dataset, **overrides) -> PlannerTrainConfig:
-    base = dict(
-        dataset=str(dataset / "data"),
-        maps_cache=str(dataset / "maps"),
-        epochs=2,
-        batch_size=8,
-        lr=3e-3,
-        threads=0,
-        planner=tiny_planner(),
-        features=FeatureConfig.preset("cpu", backbone="pixels", cache_dir=str(dataset / "feat")),
-    )
-    return replace(PlannerTrainConfig.preset("cpu"), **{**base, **overrides})
+@pytest.fixture
+def train_config(planner_train_config):
+    """train_config(dataset, **overrides): the shared synthetic settings with a tiny planner."""
+
+    def make(dataset, **overrides) -> PlannerTrainConfig:
+        return planner_train_config(dataset, **{"planner": tiny_planner(), **overrides})
+
+    return make
 
 
-def test_batches_pad_maps_tokens_and_paths(dataset):
+def test_batches_pad_maps_tokens_and_paths(dataset, train_config):
     cfg = train_config(dataset)
     source = open_dataset(cfg.dataset, cfg.maps_cache)
     extractor = build_extractor(cfg.features)
@@ -118,7 +103,7 @@ def test_discarded_and_too_long_paths_are_skipped_per_kind(dataset):
         map_kinds("r2r")
 
 
-def test_goal_distances_and_plan_outcomes(dataset):
+def test_goal_distances_and_plan_outcomes(dataset, train_config):
     cfg = train_config(dataset)
     source = open_dataset(cfg.dataset, cfg.maps_cache)
     data = load_planner_data(
@@ -181,13 +166,13 @@ def test_warmup_linear_schedule():
         ({"warmup_fraction": 1.0}, "warmup_fraction=1.0"),
     ],
 )
-def test_config_rejects_bad_values(dataset, overrides, message):
+def test_config_rejects_bad_values(dataset, train_config, overrides, message):
     with pytest.raises(ValueError, match=message):
         train_config(dataset, **overrides)
 
 
 @pytest.mark.parametrize("variant", ["cmtp", "gnn"])
-def test_training_checkpoints_and_exact_resume(dataset, tmp_path, variant):
+def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, variant):
     cfg = train_config(
         dataset,
         planner=tiny_planner(variant=variant),

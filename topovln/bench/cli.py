@@ -12,8 +12,10 @@ BENCHES: dict[str, tuple[str, str]] = {
     "maps": ("topovln.bench.maps:bench_maps", "time to build one house's maps, by phase"),
     "expert": ("topovln.bench.expert:bench_expert", "expert follower: success and speed"),
     "planner": ("topovln.bench.planner:bench_planner", "planner train samples/s, decoding ms"),
-    "controller": ("topovln.bench.controller:bench_controller",
-                   "DAgger collection frames/s (1 and 2 workers), C_high train samples/s"),
+    "controller": (
+        "topovln.bench.controller:bench_controller",
+        "DAgger collection frames/s (1 and 2 workers), C_high train samples/s",
+    ),
 }
 
 

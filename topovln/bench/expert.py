@@ -12,9 +12,16 @@ from topovln.world import NavGrid, generate_house
 from topovln.world.geometry import N_SECTORS
 
 
-def bench_expert(scene_seed: int = 0, preset: str = "cpu", seed: int = 0, houses: int = 10,
-                 trials_per_house: int = 20, min_distance: float = 5.0,
-                 tolerance: float = 0.5, max_steps: int = 500) -> dict:
+def bench_expert(
+    scene_seed: int = 0,
+    preset: str = "cpu",
+    seed: int = 0,
+    houses: int = 10,
+    trials_per_house: int = 20,
+    min_distance: float = 5.0,
+    tolerance: float = 0.5,
+    max_steps: int = 500,
+) -> dict:
     """Drive the follower to random goals at least ``min_distance`` m (geodesic) away in
     ``houses`` houses from ``scene_seed`` on; success = stopping within ``tolerance`` m."""
     rng = np.random.default_rng(seed)
@@ -40,8 +47,11 @@ def bench_expert(scene_seed: int = 0, preset: str = "cpu", seed: int = 0, houses
             done += 1
     errors = np.array(errors)
     return {
-        "trials": len(errors), "houses": houses, "first_scene_seed": scene_seed,
-        "min_goal_distance_m": min_distance, "tolerance_m": tolerance,
+        "trials": len(errors),
+        "houses": houses,
+        "first_scene_seed": scene_seed,
+        "min_goal_distance_m": min_distance,
+        "tolerance_m": tolerance,
         "success_rate": float((errors <= tolerance).mean()),
         "final_error_m_mean": round(float(errors.mean()), 4),
         "final_error_m_max": round(float(errors.max()), 4),

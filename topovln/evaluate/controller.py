@@ -30,7 +30,9 @@ from typing import Any, Literal
 
 import cv2
 import numpy as np
+import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
 
 from topovln import keys
 from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
@@ -45,8 +47,10 @@ from topovln.train.rollouts import EpisodeResult, run_episodes
 from topovln.viz import TopDownCanvas, draw_house
 from topovln.viz.panorama import panorama_strip
 from topovln.world import generate_house
+from topovln.world.geometry import N_SECTORS
 
 SPLITS = ("seen", "unseen")
+ORACLES = ("none", "localisation", "controller")
 MAP_LABELS = {"pointgoal": "Pointgoal", "ag": "AG", "predefined": "Predefined"}
 DIAGNOSTICS = (
     "oscillations",
@@ -83,9 +87,11 @@ class ControllerEvalConfig:
     """Bias settings; null is "unbiased"."""
     localisation_threshold: float | None = None
     """Override of the localisation threshold d (m); null keeps the trained controller's."""
-    oracle_localisation: bool = False
-    """Diagnostics: replace C_high's localisation by the privileged one (k = the first plan node
-    not reached yet), so failures come from the waypoint directions alone."""
+    oracle: str = "none"
+    """Diagnostics: "localisation" replaces C_high's localisation by the privileged one (k = the
+    first plan node not reached yet), so failures come from the waypoint directions alone;
+    "controller" also replaces its directions by the expert's (phi*, rho*), which measures what
+    the rest of the pipeline (bias, C_low, kinematics, step limit) allows; "none": C_high alone."""
     backend: Literal["serial", "parallel"] = "parallel"
     """One process per (house, task) env (ParallelEnv), or all in this process (SerialEnv)."""
     pictures: int = 1
@@ -109,6 +115,10 @@ class ControllerEvalConfig:
             raise ValueError(
                 f"ControllerEvalConfig.sigma2s={list(self.sigma2s)}: give values > 0 or null"
             )
+        if self.oracle not in ORACLES:
+            raise ValueError(
+                f"ControllerEvalConfig.oracle={self.oracle!r}: expected one of {ORACLES}"
+            )
         if self.localisation_threshold is not None and not self.localisation_threshold > 0:
             raise ValueError(
                 f"ControllerEvalConfig.localisation_threshold={self.localisation_threshold}: "
@@ -131,12 +141,10 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
     for split, scenes in zip(SPLITS, (config.seen_scenes, config.unseen_scenes), strict=True):
         if not scenes:
             continue
-        env = task_envs(config.env, scenes, config.backend)
+        env = task_envs(config.env, scenes, config.backend, labels=config.oracle == "controller")
         try:
             for sigma2 in config.sigma2s:
-                policy = controller_policy(
-                    replace(ctrl_cfg, sigma2=sigma2), c_high, config.oracle_localisation
-                )
+                policy = controller_policy(replace(ctrl_cfg, sigma2=sigma2), c_high, config.oracle)
                 env.set_seed(seed)
                 results = run_episodes(env, policy, config.episodes, record=config.pictures)
                 rows += summarize(results, setting_name(sigma2), split)
@@ -148,19 +156,37 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
     return rows
 
 
+class ExpertDirections(nn.Module):
+    """C_high's outputs from the privileged labels: ``forward(phi*, rho*) -> (logits, rho)``, the
+    logits a confident one-hot of phi* (sector -1, a finished plan, gives zeros)."""
+
+    def forward(self, phi: torch.Tensor, rho: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        logits = torch.zeros(*phi.shape, N_SECTORS, dtype=rho.dtype, device=rho.device)
+        logits.scatter_(-1, phi.clamp(min=0).unsqueeze(-1), 10.0)
+        return logits * (phi >= 0).unsqueeze(-1), rho.reshape(*phi.shape, 1)
+
+
 def controller_policy(
-    config: ControllerConfig, c_high: HighLevelController, oracle_localisation: bool
+    config: ControllerConfig, c_high: HighLevelController, oracle: str = "none"
 ) -> TensorDictSequential:
-    """The controller policy; with ``oracle_localisation`` its k comes from ``("expert", "k")``
-    before each step and C_high never consumes a subgoal itself (max_advances = 0)."""
-    if not oracle_localisation:
+    """The controller policy over ``c_high``, or a diagnostic oracle (see ControllerEvalConfig):
+    with "localisation" its k comes from ``("expert", "k")`` before each step and C_high never
+    consumes a subgoal itself (max_advances = 0); with "controller" the expert's (phi*, rho*)
+    stand in for C_high's outputs as well."""
+    if oracle == "none":
         return build_controller_policy(config, c_high)
-    return TensorDictSequential(
-        TensorDictModule(
-            ExpertLocalisation(True), in_keys=[keys.PLAN_K, EXPERT_K], out_keys=[keys.PLAN_K]
-        ),
-        build_controller_policy(replace(config, max_advances=0), c_high),
+    policy = build_controller_policy(replace(config, max_advances=0), c_high)
+    localise = TensorDictModule(
+        ExpertLocalisation(True), in_keys=[keys.PLAN_K, EXPERT_K], out_keys=[keys.PLAN_K]
     )
+    if oracle == "localisation":
+        return TensorDictSequential(localise, policy)
+    directions = TensorDictModule(
+        ExpertDirections(),
+        in_keys=[keys.EXPERT_PHI, keys.EXPERT_RHO],
+        out_keys=[keys.CTRL_PHI_LOGITS, keys.CTRL_RHO],
+    )
+    return TensorDictSequential(localise, directions, *list(policy)[1:])
 
 
 def summarize(results: list[EpisodeResult], setting: str, split: str) -> list[dict[str, Any]]:

@@ -125,16 +125,19 @@ def make_collector(
 
 
 def task_envs(
-    config: PlanFollowConfig, scenes: tuple[int, ...], backend: str = "serial"
+    config: PlanFollowConfig,
+    scenes: tuple[int, ...],
+    backend: str = "serial",
+    labels: bool = False,
 ) -> SerialEnv | ParallelEnv:
-    """Evaluation envs: one per (house, task kind), in that order, expert labels off; all in
-    this process ("serial") or one process each ("parallel")."""
+    """Evaluation envs: one per (house, task kind), in that order, expert labels off unless
+    ``labels``; all in this process ("serial") or one process each ("parallel")."""
     if backend not in ("serial", "parallel"):
         raise ValueError(f"task_envs: backend={backend!r}: expected 'serial' or 'parallel'")
     makers = []
     for scene in scenes:
         for kind in range(len(TASKS)):
             probs = tuple(float(i == kind) for i in range(len(TASKS)))
-            cfg = replace(config, task_probs=probs, labels=False)
+            cfg = replace(config, task_probs=probs, labels=labels)
             makers.append(functools.partial(PlanFollowEnv, scene_seed=scene, config=cfg))
     return (ParallelEnv if backend == "parallel" else SerialEnv)(len(makers), makers)

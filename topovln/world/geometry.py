@@ -24,8 +24,10 @@ FORWARD_M = 0.25
 
 def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     """Wrap an angle to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi if isinstance(a, np.ndarray) else (
-        (a + math.pi) % (2 * math.pi) - math.pi
+    return (
+        (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+        if isinstance(a, np.ndarray)
+        else ((a + math.pi) % (2 * math.pi) - math.pi)
     )
 
 
@@ -37,8 +39,10 @@ def yaw_to_sector(yaw: float | np.ndarray) -> int | np.ndarray:
 
 def sector_to_yaw(sector: int | np.ndarray) -> float | np.ndarray:
     """World yaw (radians, in [0, 2 pi)) of the centre of ``sector``."""
-    return (np.asarray(sector) % N_SECTORS) * SECTOR_RAD if isinstance(sector, np.ndarray) else (
-        (sector % N_SECTORS) * SECTOR_RAD
+    return (
+        (np.asarray(sector) % N_SECTORS) * SECTOR_RAD
+        if isinstance(sector, np.ndarray)
+        else ((sector % N_SECTORS) * SECTOR_RAD)
     )
 
 

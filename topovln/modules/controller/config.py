@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
 
 from topovln.modules.controller.low_level import LOW_LEVEL_CONTROLLERS
+from topovln.presets import preset_with_overrides
 from topovln.world.geometry import N_SECTORS
 
 
@@ -122,14 +123,7 @@ class ControllerConfig:
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> ControllerConfig:
         """The named preset ("cpu" or "paper") with field overrides."""
-        if name not in PRESETS:
-            raise ValueError(
-                f"ControllerConfig.preset: unknown name {name!r}; expected {list(PRESETS)}"
-            )
-        unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f"ControllerConfig.preset({name!r}): unknown fields {unknown}")
-        return replace(PRESETS[name], **overrides)
+        return preset_with_overrides(cls, PRESETS, name, overrides)
 
 
 PRESETS: dict[str, ControllerConfig] = {

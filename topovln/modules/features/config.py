@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
+
+from topovln.presets import preset_with_overrides
 
 BACKBONES = ("pretrained", "torchvision", "pixels")
 TORCHVISION_ARCHS = ("resnet18", "resnet34", "resnet50", "resnet101", "resnet152")
@@ -111,14 +113,7 @@ class FeatureConfig:
         """ "cpu": 128-d features from a narrow encoder (64 x 192 panoramas, two CPU cores; its
         held-out metrics plateau after about 10 epochs on the cpu dataset); "paper": 1024-d
         features (the GNN's input width in appendix B.1.1)."""
-        if name not in PRESETS:
-            raise ValueError(
-                f"FeatureConfig.preset: unknown name {name!r}; expected {list(PRESETS)}"
-            )
-        unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
-        if unknown:
-            raise ValueError(f"FeatureConfig.preset({name!r}): unknown fields {unknown}")
-        return replace(PRESETS[name], **overrides)
+        return preset_with_overrides(cls, PRESETS, name, overrides)
 
 
 PRESETS: dict[str, FeatureConfig] = {

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
+
+from topovln.presets import preset_with_overrides
 
 VARIANTS = ("cmtp", "cmtp_bce", "cmtp_r", "cmtp_ns", "gnn")
 # Variants whose action space has a [STOP] token appended to the map sequence.
@@ -127,15 +129,7 @@ class PlannerConfig:
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> PlannerConfig:
         """The named preset ("cpu": small and fast; "paper": appendix B.1) with overrides."""
-        if name not in PRESETS:
-            raise ValueError(
-                f"PlannerConfig.preset: unknown name {name!r}; expected {list(PRESETS)}"
-            )
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(overrides) - known)
-        if unknown:
-            raise ValueError(f"PlannerConfig.preset({name!r}): unknown fields {unknown}")
-        return replace(PRESETS[name], **overrides)
+        return preset_with_overrides(cls, PRESETS, name, overrides)
 
 
 PRESETS: dict[str, PlannerConfig] = {
