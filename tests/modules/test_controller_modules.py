@@ -14,6 +14,7 @@ from topovln.modules.controller import (
     FacingController,
     HighLevelController,
     PanoramaEncoder,
+    RotationEnsemble,
     StubbornnessBias,
     build_low_level,
     panorama_input,
@@ -60,6 +61,7 @@ def test_presets_construct_and_accept_overrides():
         ("low_level", "teleport", "expected one of"),
         ("max_advances", -1, "integer >= 0"),
         ("augment_rotation", 1, "True or False"),
+        ("rotation_ensemble", 5, "dividing 24"),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(field, value, match):
@@ -280,6 +282,41 @@ def test_rotation_moves_the_waypoint_sector_with_phi():
     assert torch.equal(phi_rot, (phi - shift) % 24)
     for o in (o_prev, o_curr, o_k):
         assert torch.equal(bright_sector(o), phi_rot)
+
+
+class BrightSectorReader(torch.nn.Module):
+    """An exactly equivariant C_high double: aims at the bright column of o_k; rho = 2."""
+
+    def forward(self, o_prev, o_curr, o_k):
+        logits = torch.nn.functional.one_hot(bright_sector(o_k), 24).float() * 4
+        return logits, torch.full((len(o_k), 1), 2.0)
+
+
+class AlwaysNorth(torch.nn.Module):
+    """A C_high double that ignores its inputs: sector 0 whatever they show."""
+
+    def forward(self, o_prev, o_curr, o_k):
+        return torch.nn.functional.one_hot(torch.zeros(len(o_k), dtype=torch.long), 24) * 4.0, (
+            torch.ones(len(o_k), 1)
+        )
+
+
+@pytest.mark.parametrize("rotations", [1, 3, 8, 24])
+def test_rotation_ensemble_keeps_an_equivariant_answer(rotations):
+    phi = torch.tensor([0, 3, 11, 23, 17])
+    pano = bright_column_panos(phi)
+    log_probs, rho = RotationEnsemble(BrightSectorReader(), rotations)(pano, pano, pano)
+    assert torch.equal(log_probs.argmax(-1), phi)
+    assert torch.allclose(log_probs.exp().sum(-1), torch.ones(5))
+    assert torch.allclose(rho, torch.full((5, 1), 2.0))
+
+
+def test_rotation_ensemble_spreads_an_orientation_blind_answer():
+    pano = bright_column_panos(torch.tensor([4, 9]))
+    log_probs, _ = RotationEnsemble(AlwaysNorth(), 24)(pano, pano, pano)
+    assert torch.allclose(log_probs, log_probs[:, :1].expand(2, 24))
+    with pytest.raises(ValueError, match="must divide 24"):
+        RotationEnsemble(AlwaysNorth(), 7)
 
 
 def test_loss_terms_metrics_and_shape_checks():

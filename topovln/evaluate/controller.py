@@ -87,6 +87,8 @@ class ControllerEvalConfig:
     """Bias settings; null is "unbiased"."""
     localisation_threshold: float | None = None
     """Override of the localisation threshold d (m); null keeps the trained controller's."""
+    rotation_ensemble: int | None = None
+    """Override of the controller's inference-time rotation ensemble (1 = off); null keeps it."""
     oracle: str = "none"
     """Diagnostics: "localisation" replaces C_high's localisation by the privileged one (k = the
     first plan node not reached yet), so failures come from the waypoint directions alone;
@@ -137,6 +139,8 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
     ctrl_cfg, c_high = load_controller(config.checkpoint)
     if config.localisation_threshold is not None:
         ctrl_cfg = replace(ctrl_cfg, localisation_threshold=config.localisation_threshold)
+    if config.rotation_ensemble is not None:
+        ctrl_cfg = replace(ctrl_cfg, rotation_ensemble=config.rotation_ensemble)
     rows: list[dict[str, Any]] = []
     for split, scenes in zip(SPLITS, (config.seen_scenes, config.unseen_scenes), strict=True):
         if not scenes:

@@ -3,6 +3,7 @@
 from topovln.modules.controller.bias import StubbornnessBias
 from topovln.modules.controller.config import PRESETS, ControllerConfig
 from topovln.modules.controller.encoder import PanoramaEncoder, panorama_input
+from topovln.modules.controller.ensemble import RotationEnsemble
 from topovln.modules.controller.heads import HighLevelController
 from topovln.modules.controller.loss import ControllerLoss, rotate_panoramas, rotate_sample
 from topovln.modules.controller.low_level import (
@@ -21,6 +22,7 @@ __all__ = [
     "HighLevelController",
     "LowLevelController",
     "PanoramaEncoder",
+    "RotationEnsemble",
     "StubbornnessBias",
     "build_low_level",
     "panorama_input",

@@ -68,6 +68,9 @@ class ControllerConfig:
     augment_rotation: bool = True
     # Seed of the torch generators of the rotation augmentation and the DAgger mixing.
     seed: int = 0
+    # Inference only: average C_high over this many evenly spaced whole-sector rotations of its
+    # inputs (a divisor of 24; 1 = off, as in the paper). See modules/controller/ensemble.py.
+    rotation_ensemble: int = 1
 
     def __post_init__(self) -> None:
         for name in ("pano_height", "pano_width", "embed_dim", "max_advances", "seed"):
@@ -75,6 +78,12 @@ class ControllerConfig:
             low = 0 if name in ("max_advances", "seed") else 1
             if not _is_int(value) or value < low:
                 raise ValueError(f"ControllerConfig.{name}={value!r}: must be an integer >= {low}")
+        r = self.rotation_ensemble
+        if not _is_int(r) or r < 1 or N_SECTORS % r:
+            raise ValueError(
+                f"ControllerConfig.rotation_ensemble={r!r}: must be an integer dividing "
+                f"{N_SECTORS} (1 = off)"
+            )
         if self.pano_width % N_SECTORS:
             raise ValueError(
                 f"ControllerConfig.pano_width={self.pano_width!r}: "
