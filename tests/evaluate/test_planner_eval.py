@@ -125,6 +125,26 @@ def test_attention_rows_are_distributions_over_the_words(trained, evaluated, tmp
         evaluate_planners(eval_config(root, attention_model="GNN"), source, tmp_path / "x", 0)
 
 
+def test_neighbours_only_decoding_keeps_plans_on_the_map_edges(trained, tmp_path):
+    root, source = trained
+    # CMTP-NS never stops, so every plan has max_steps hops to check.
+    entry = PlannerModelEntry("CMTP+nbr", str(root / "CMTP-NS.pt"), neighbours_only=True)
+    cfg = eval_config(
+        root, models=(entry,), kinds=("ag",), splits=("val_seen",), attention_model=None
+    )
+    result = evaluate_planners(cfg, source, tmp_path, seed=0)
+    assert result.rows[0]["neighbours_only"] is True
+    plans = json.loads((tmp_path / "plans.json").read_text())["CMTP+nbr"]["ag"]["val_seen"]
+    scenes = {str(ep.episode_id): ep.scene_id for ep in source.episodes("val_seen")}
+    hops = 0
+    for episode_id, plan in plans.items():
+        edges = {tuple(e) for e in source.maps(scenes[episode_id])["ag"].edges.tolist()}
+        for a, b in zip(plan[:-1], plan[1:], strict=True):
+            assert (a, b) in edges, (episode_id, plan)
+            hops += 1
+    assert hops > 0
+
+
 def test_planner_eval_job_writes_results_and_pictures(trained, tmp_path):
     root, _ = trained
     cfg = eval_config(root, kinds=("ag",), splits=("val_unseen",))

@@ -52,6 +52,9 @@ class PlannerModelEntry:
     name: str
     # Planner checkpoint file.
     checkpoint: str
+    # Decoding as trained when null; True / False forces the neighbours-only mask (each next
+    # node an out-neighbour of the last), which changes no weights (cmtp variants).
+    neighbours_only: bool | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not self.checkpoint:
@@ -253,7 +256,10 @@ def evaluate_planners(
     plans_out: dict[str, dict[str, dict[str, dict[str, list[int]]]]] = {}
     attention: list[AttentionExample] = []
     for entry in config.models:
-        model, pcfg, fcfg, meta = load_planner(entry.checkpoint)
+        decoding = (
+            {} if entry.neighbours_only is None else {"neighbours_only": entry.neighbours_only}
+        )
+        model, pcfg, fcfg, meta = load_planner(entry.checkpoint, decoding)
         if entry.name == config.attention_model and not isinstance(model, CMTP):
             raise ValueError(
                 f"PlannerEvalConfig.attention_model={entry.name!r} is a "
@@ -282,6 +288,7 @@ def evaluate_planners(
                         "map": kind,
                         "split": split,
                         "checkpoint": entry.checkpoint,
+                        "neighbours_only": pcfg.neighbours_only,
                         "trained_on": meta["map_kind"],
                         **summary,
                     }

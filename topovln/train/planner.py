@@ -305,13 +305,25 @@ def _tuples(cls: type, data: dict[str, Any]) -> Any:
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
 
 
+DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps")
+
+
 def load_planner(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str], decoding: Mapping[str, Any] | None = None
 ) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
     """(model in eval mode, its planner config, its feature config, checkpoint metadata:
-    "feature_digest", "map_kind", "epoch", "history")."""
+    "feature_digest", "map_kind", "epoch", "history").
+
+    `decoding` overrides how plans are decoded without touching the weights: any of
+    DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask)."""
     state = read_planner_checkpoint(path)
     pcfg = _tuples(PlannerConfig, state["planner_config"])
+    unknown = sorted(set(decoding or {}) - set(DECODING_FIELDS))
+    if unknown:
+        raise ValueError(
+            f"load_planner({path}): {unknown} are no decoding fields {DECODING_FIELDS}"
+        )
+    pcfg = replace(pcfg, **(decoding or {}))
     fcfg = _tuples(FeatureConfig, state["features"])
     model = build_planner(pcfg)
     model.load_state_dict(state["model"])
