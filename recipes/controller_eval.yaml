@@ -1,6 +1,8 @@
 # The controller's success at following plans (the paper's Table 2): point goals and random AG /
 # predefined plans, seen and unseen houses, unbiased and sigma^2 in {5, 3, 2}; writes results.json.
 #   topovln run recipes/controller_eval.yaml checkpoint=runs/controller_dagger-<time>/controller.pt
+# Diagnostics: oracle=localisation (privileged k), oracle=controller (the expert's directions and
+# localisation in place of C_high: what the rest of the pipeline allows); rotation_ensemble=8.
 job: controller_eval
 name: controller_eval
 preset: cpu

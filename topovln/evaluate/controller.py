@@ -76,7 +76,8 @@ class ControllerEvalConfig:
     checkpoint: str = "controller.pt"
     """The controller file of a DAgger run (``<run>/controller.pt``)."""
     env: PlanFollowConfig = field(default_factory=lambda: DaggerConfig.preset("cpu").env)
-    """Tasks and simulator (panoramas as the controller was trained with); labels are off."""
+    """Tasks and simulator (panoramas as the controller was trained with); expert labels are
+    computed only for oracle="controller"."""
     seen_scenes: tuple[int, ...] = (0, 1)
     """Training houses."""
     unseen_scenes: tuple[int, ...] = (10000, 10001)
