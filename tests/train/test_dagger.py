@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 import torch
 
 import topovln.train.controller as dagger
 from topovln.train import load_checkpoint, load_controller, make_buffer, train_controller
+from topovln.train.controller import DaggerConfig
 
 
 def stored(state_dir, config):
@@ -76,3 +79,12 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp
     assert config == cfg.controller and not c_high.training
     # Nothing left to do: a finished run resumes to no further iteration.
     assert train_controller(cfg, tmp_path, seed=0).history == result.history
+
+
+def test_more_train_houses_than_collector_envs_is_an_error():
+    base = DaggerConfig.preset("cpu")  # 2 workers x 3 envs
+    assert replace(base, train_scenes=tuple(range(6))).train_scenes == tuple(range(6))
+    with pytest.raises(ValueError, match="12 houses but .* = 6 collector envs.*6 houses would"):
+        replace(base, train_scenes=tuple(range(12)))
+    paper = DaggerConfig.preset("paper")
+    assert len(paper.train_scenes) <= paper.workers * paper.envs_per_worker

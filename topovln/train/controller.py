@@ -67,7 +67,8 @@ class DaggerConfig:
     env: PlanFollowConfig = field(default_factory=PlanFollowConfig)
     """Plan-following tasks (its panorama size must match the controller's)."""
     train_scenes: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
-    """Houses the data is collected in (the "seen" houses; as the dataset's train split)."""
+    """Houses the data is collected in (the "seen" houses; as the dataset's train split). Every
+    collector env keeps one house, so at most max(workers, 1) x envs_per_worker of them."""
     eval_scenes: tuple[int, ...] = (0, 1)
     """Houses of the per-iteration evaluation (one env per house and task kind)."""
     workers: int = 2
@@ -118,6 +119,15 @@ class DaggerConfig:
             )
         if not self.train_scenes or not self.eval_scenes:
             raise ValueError("DaggerConfig: train_scenes and eval_scenes must not be empty")
+        envs = max(self.workers, 1) * self.envs_per_worker
+        if len(set(self.train_scenes)) > envs:
+            # Each collector env holds one house for the whole run (worker_scenes).
+            raise ValueError(
+                f"DaggerConfig.train_scenes: {len(set(self.train_scenes))} houses but "
+                f"max(workers, 1) x envs_per_worker = {envs} collector envs, one house each: "
+                f"{len(set(self.train_scenes)) - envs} houses would never be visited; raise "
+                "workers or envs_per_worker, or list fewer houses"
+            )
         for name in ("workers", "iterations", "epochs", "fresh_samples"):
             if getattr(self, name) < 0:
                 raise ValueError(f"DaggerConfig.{name}={getattr(self, name)!r}: must be >= 0")
@@ -177,7 +187,7 @@ class DaggerConfig:
                 train_scenes=tuple(range(61)),
                 eval_scenes=(0, 1, 2, 3),
                 workers=8,
-                envs_per_worker=4,
+                envs_per_worker=8,
                 frames_per_batch=1024,
                 offline_samples=2_000_000,
                 iterations=10,
