@@ -7,6 +7,7 @@ preset: cpu
 seed: 0
 tracking: {backends: [csv, wandb]}
 resume: null
+export: models/controller/cpu.pt    # read by recipes/vln_eval.yaml
 train_scenes: [0, 1, 2, 3, 4, 5]
 eval_scenes: [0, 1]
 workers: 2
@@ -24,7 +25,7 @@ buffer_size: 48000
 eval_episodes: 3
 torch_threads: 1
 env:
-  maps_dir: cache/maps-32x96
+  maps_dir: cache/maps
   task_probs: [0.2, 0.4, 0.4]     # pointgoal, ag, predefined
   nav: {max_steps: 300, sim: {sliding: true}}
   expert: {lookahead: 1.0}

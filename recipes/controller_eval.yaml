@@ -16,4 +16,4 @@ sigma2s: [null, 5, 3, 2]
 backend: parallel
 pictures: 1
 env:
-  maps_dir: cache/maps-32x96
+  maps_dir: cache/maps

@@ -1,5 +1,7 @@
-"""Shared by every test: one torch thread, and the synthetic planner dataset and training settings
-of the planner training and evaluation tests."""
+"""Shared by every test: one torch thread; the synthetic planner dataset and training settings of
+the planner training and evaluation tests; one real, tiny dataset build (real houses, real
+SAPIEN-built maps) through the command line (`topovln data build --preset cpu` with the preset
+swapped for three small houses, one per house-holding split, and a few paths)."""
 
 from __future__ import annotations
 
@@ -10,6 +12,11 @@ from typing import Any
 
 import pytest
 import torch
+
+from topovln.data.config import DatasetConfig
+from topovln.maps import ExplorationConfig, MapsConfig
+from topovln.sim import PanoramaConfig, SimConfig
+from topovln.world import HouseConfig
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -62,3 +69,105 @@ def planner_train_config() -> Callable[..., Any]:
         return replace(PlannerTrainConfig.preset("cpu"), **{**base, **overrides})
 
     return make
+
+
+def tiny_config(maps_cache: str | Path) -> DatasetConfig:
+    return DatasetConfig(
+        train_houses=1,
+        val_unseen_houses=1,
+        test_houses=1,
+        train_paths=4,
+        val_seen_paths=2,
+        val_unseen_paths=2,
+        test_paths=2,
+        house=HouseConfig(min_area=40.0, max_area=60.0),
+        min_geodesic=3.0,
+        maps=MapsConfig(
+            exploration=ExplorationConfig(n_trajectories=2, waypoints_per_trajectory=4)
+        ),
+        sim=SimConfig(pano=PanoramaConfig(height=8, width=24)),
+        maps_cache=str(maps_cache),
+    )
+
+
+@pytest.fixture(scope="session")
+def make_tiny_config():
+    """``make_tiny_config(maps_cache) -> DatasetConfig`` (the tiny build's settings)."""
+    return tiny_config
+
+
+@pytest.fixture(scope="session")
+def tiny(tmp_path_factory) -> tuple[DatasetConfig, Path, dict]:
+    """(config, dataset folder, card) of the shared tiny build, made by `topovln data build`."""
+    from topovln.cli import main
+    from topovln.data.files import load_card
+
+    root = tmp_path_factory.mktemp("dataset")
+    config = tiny_config(root / "maps")
+    out = root / "tiny"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(DatasetConfig, "preset", classmethod(lambda cls, name: config))
+        assert main(["data", "build", "--preset", "cpu", "--out", str(out), "--seed", "3"]) == 0
+    return config, out, load_card(out)
+
+
+@pytest.fixture(scope="session")
+def tiny_maps(tiny) -> dict:
+    """scene id -> {kind: TopoMap} of the tiny build (loaded from its map cache)."""
+    from topovln.data.files import load_scene
+
+    config, out, card = tiny
+    store = config.map_store()
+    scenes = {s for split in card["splits"].values() for s in split["scenes"]}
+    maps = {s: store.get(load_scene(out, s), s, config.maps_seed) for s in sorted(scenes)}
+    assert store.built == 0, "the build should have cached every map"
+    return maps
+
+
+@pytest.fixture(scope="session")
+def vln_setup(tiny, tmp_path_factory) -> dict[str, Any]:
+    """The tiny dataset with untrained agent parts: a cmtp planner checkpoint trained on "both"
+    map kinds (pixel node features, computed into the feature cache) and a C_high for 16 x 48
+    panoramas. Keys: config (DatasetConfig), data, maps, feat, planner, controller, pano."""
+    from topovln.data.files import load_vocab
+    from topovln.data.source import DatasetMaps
+    from topovln.modules.controller import ControllerConfig, HighLevelController
+    from topovln.modules.controller.checkpoint import save_controller
+    from topovln.modules.features import FeatureConfig, build_extractor, map_features
+    from topovln.modules.planner import PlannerConfig, build_planner
+    from topovln.modules.planner.checkpoint import planner_state, save_planner_checkpoint
+
+    config, data, card = tiny
+    root = tmp_path_factory.mktemp("vln")
+    fcfg = FeatureConfig.preset("cpu", backbone="pixels", cache_dir=str(root / "feat"))
+    extractor = build_extractor(fcfg)
+    source = DatasetMaps(data, config, config.maps_cache)
+    for split in ("val_seen", "val_unseen"):
+        for scene in card["splits"][split]["scenes"]:
+            for kind in ("ag", "predefined"):
+                map_features(
+                    source.maps(scene)[kind],
+                    source.map_file(scene, kind),
+                    extractor,
+                    fcfg.cache_dir,
+                )
+    vocab = load_vocab(data)
+    pcfg = PlannerConfig.preset(
+        "cpu", variant="cmtp", vocab_size=len(vocab.words), node_feat_dim=extractor.dim
+    )
+    planner = root / "cmtp.pt"
+    state = planner_state(build_planner(pcfg).eval(), fcfg, extractor.digest, "both", vocab.digest)
+    save_planner_checkpoint(planner, state)
+    ccfg = ControllerConfig.preset("cpu", pano_height=16, pano_width=48)
+    controller = save_controller(root / "controller.pt", ccfg, HighLevelController(ccfg).eval())
+    return {
+        "config": config,
+        "data": data,
+        "maps": config.maps_cache,
+        "feat": fcfg.cache_dir,
+        "digest": extractor.digest,
+        "planner": planner,
+        "controller": controller,
+        "pano": (16, 48),
+        "root": root,
+    }

@@ -35,6 +35,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "render": ("topovln.commands.render:add", "house plan and RGB-D panoramas as PNG files"),
     "maps": ("topovln.commands.maps:add", "topological maps of a house: build | stats | show"),
     "data": ("topovln.commands.data:add", "VLN-CE episode datasets: build | stats | show"),
+    "navigate": ("topovln.commands.navigate:add", "run and picture one episode of a VLN agent"),
 }
 
 RECIPES_DIR = Path("recipes")

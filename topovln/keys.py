@@ -1,50 +1,71 @@
-"""Every tensordict key topovln uses, in one place.
+"""Every tensordict key topovln uses, in one place, with its dtype and per-env shape.
 
 Modules talk to each other only through these keys (declared as ``in_keys`` / ``out_keys``), so a
-recipe can swap one module for another that reads and writes the same keys.
+recipe can swap one module for another that reads and writes the same keys. Shapes are per env
+(or per sample); batches add leading dims. ``Kmax`` is the plan axis, ``Nmax`` / ``Emax`` the
+padded node / edge axes of a map, ``L`` the instruction length.
 """
 
-# Observations the agent may use.
-OBS_RGB = ("obs", "rgb")  # uint8 [..., H, W, 3], fixed global orientation
-OBS_DEPTH = ("obs", "depth")  # float32 metres [..., H, W, 1]
-OBS_SEMANTIC = ("obs", "semantic")  # int64 category id [..., H, W] (optional channel)
-OBS_HEADING = ("obs", "heading")  # float32 radians [..., 1], counter-clockwise from world +x
+# --- observations the agent may use ----------------------------------------------------------
+OBS_RGB = ("obs", "rgb")  # uint8 [H, W, 3], panorama in the fixed global orientation
+OBS_DEPTH = ("obs", "depth")  # float32 [H, W, 1], metres
+OBS_SEMANTIC = ("obs", "semantic")  # int64 [H, W], category id (optional channel)
+OBS_HEADING = ("obs", "heading")  # float32 [1], radians counter-clockwise from world +x
 
-# Privileged state (experts and metrics only, never a policy input).
-STATE_POSITION = ("state", "position")  # float32 metres [..., 2], world x, y
-STATE_HEADING = ("state", "heading")  # float32 radians [..., 1]
-COLLISION = "collision"  # bool [..., 1]
+# --- privileged state (experts and metrics only, never a policy input) -----------------------
+STATE_POSITION = ("state", "position")  # float32 [2], metres, world x, y
+STATE_HEADING = ("state", "heading")  # float32 [1], radians
+COLLISION = "collision"  # bool [1]: the last FORWARD was blocked
 
-ACTION = "action"
-REWARD = "reward"
-DONE = "done"
-TERMINATED = "terminated"
-TRUNCATED = "truncated"
+ACTION = "action"  # int64 []: STOP=0, FORWARD=1, TURN_LEFT=2, TURN_RIGHT=3
+REWARD = "reward"  # float32 [1]
+DONE = "done"  # bool [1]
+TERMINATED = "terminated"  # bool [1]: ended by STOP
+TRUNCATED = "truncated"  # bool [1]: ended by the step limit
 
-# Topological map.
-MAP_NODE_FEAT = ("map", "node_feat")
-MAP_NODE_PANO = ("map", "node_pano")
-MAP_EDGE_INDEX = ("map", "edge_index")
-MAP_EDGE_CAT = ("map", "edge_cat")
-MAP_NODE_MASK = ("map", "node_mask")
-MAP_EDGE_MASK = ("map", "edge_mask")
+# --- topological map (padded to Nmax nodes / Emax edges) -------------------------------------
+MAP_NODE_FEAT = ("map", "node_feat")  # float32 [Nmax, F], the planner's node features
+MAP_NODE_PANO = ("map", "node_pano")  # float32 [Nmax, H, W, 4]: RGB / 255, depth / depth_scale
+MAP_EDGE_INDEX = ("map", "edge_index")  # int64 [Emax, 2], (source, target) node ids
+MAP_EDGE_CAT = ("map", "edge_cat")  # int64 [Emax], 0..23 (8 directions x 3 distance bins)
+MAP_NODE_MASK = ("map", "node_mask")  # bool [Nmax], True for real nodes
+MAP_EDGE_MASK = ("map", "edge_mask")  # bool [Emax], True for real edges
 
-# Language: text travels as an integer episode id, tokens as padded int64.
-INSTR_TOKENS = ("instr", "tokens")
-INSTR_MASK = ("instr", "mask")
-EPISODE_ID = "episode_id"
+# --- language: text travels as an integer episode id, tokens as padded int64 ------------------
+INSTR_TOKENS = ("instr", "tokens")  # int64 [L], 0-padded vocabulary ids
+INSTR_MASK = ("instr", "mask")  # bool [L], True for real tokens
+EPISODE_ID = "episode_id"  # int64 [] (planner batches) / [1] (VLNEnv), the episode file's id
 
-# Plan and controller state.
-PLAN_NODES = ("plan", "nodes")
-PLAN_LENGTH = ("plan", "length")
-PLAN_K = ("plan", "k")
-PLAN_PANO = ("plan", "pano")  # the plan's node panoramas
-CTRL_PHI_LOGITS = ("ctrl", "phi_logits")
-CTRL_PHI_BIASED = ("ctrl", "phi_biased")
-CTRL_RHO = ("ctrl", "rho")
-CTRL_PHI_PREV = ("ctrl", "phi_prev")
+# --- plan and controller state ---------------------------------------------------------------
+PLAN_START = ("plan", "start")  # int64 [], the map node the plan starts from
+PLAN_NODES = ("plan", "nodes")  # int64 [Kmax], node ids, start first, -1 padded
+PLAN_LENGTH = ("plan", "length")  # int64 [1], valid nodes of the plan (0: not planned yet)
+PLAN_K = ("plan", "k")  # int64 [1], current subgoal index into the plan (1 at reset)
+PLAN_PANO = ("plan", "pano")  # float32 [Kmax, H, W, 4], the plan's node panoramas
+CTRL_PHI_LOGITS = ("ctrl", "phi_logits")  # float32 [24], C_high's waypoint sector logits
+CTRL_PHI_BIASED = ("ctrl", "phi_biased")  # float32 [24], after the stubbornness bias
+CTRL_RHO = ("ctrl", "rho")  # float32 [1], C_high's distance to the subgoal (m)
+CTRL_PHI_PREV = ("ctrl", "phi_prev")  # int64 [1], argmax of the last biased phi (-1 at reset)
 
-# Expert labels computed from privileged state.
-EXPERT_ACTION = ("expert", "action")
-EXPERT_PHI = ("expert", "phi")
-EXPERT_RHO = ("expert", "rho")
+# --- expert labels computed from privileged state --------------------------------------------
+EXPERT_ACTION = ("expert", "action")  # int64 [], the expert follower's action
+EXPERT_PHI = ("expert", "phi")  # int64 [], waypoint sector (-1: plan finished)
+EXPERT_RHO = ("expert", "rho")  # float32 [], path distance to the waypoint (m)
+EXPERT_SUBGOAL = ("expert", "subgoal")  # int64 [], plan index the labels refer to
+EXPERT_K = ("expert", "k")  # int64 [1], privileged localisation: first plan node not reached
+EXPERT_PLAN = ("expert", "plan")  # int64 [T], ground-truth node path (planner training), -1 pad
+
+# --- the task (privileged: experts, metrics and evaluation only) ------------------------------
+TASK_KIND = ("task", "kind")  # int64 [1], index into the env's task kinds
+TASK_SCENE = ("task", "scene")  # int64 [1], house seed
+TASK_ID = ("task", "id")  # int64 [1], episode counter of the env (0 at the first reset)
+TASK_PLAN_POSITIONS = ("task", "plan_positions")  # float32 [Kmax, 2], zero padded
+TASK_PLAN_NODES = ("task", "plan_nodes")  # int64 [Kmax], map node ids, -1 padded
+TASK_GOAL = ("task", "goal")  # float32 [2], world x, y of the episode's goal
+TASK_GT_NODES = ("task", "gt_nodes")  # int64 [Kmax], the episode's ground-truth node path, -1 pad
+TASK_EPISODE_INDEX = ("task", "episode_index")  # int64 [1], position of the episode in its split
+
+
+def metric(name: str) -> tuple[str, str]:
+    """Key of a running episode metric: ``("metrics", name)``, float32 []."""
+    return ("metrics", name)

@@ -73,6 +73,7 @@ JOB_MODULES: dict[str, str] = {
     "planner_eval": "topovln.jobs.planner",
     "features_pretrain": "topovln.jobs.planner",
     "controller_dagger": "topovln.jobs.controller",
+    "vln_eval": "topovln.jobs.vln",
     "controller_eval": "topovln.jobs.controller",
 }
 

@@ -29,6 +29,7 @@ from tqdm import tqdm
 from topovln.errors import TopovlnError
 from topovln.io import atomic_path, atomic_write_text
 from topovln.recipes import Recipe, TrackingConfig, dump_recipe, get_job, recipe_to_dict
+from topovln.viz.video import write_mp4
 
 __all__ = ["Run", "progress", "run_recipe", "wandb_mode"]
 
@@ -140,20 +141,8 @@ class Run:
 
     def log_video(self, name: str, frames: np.ndarray, step: int, fps: int = 4) -> Path:
         """Save RGB uint8 frames [T, H, W, 3] as `videos/<name>_<step>.mp4` and log them."""
-        import cv2
-
         frames = _check_rgb(frames, ndim=4, what="video frames [T, H, W, 3]")
-        out = self.dir / "videos" / f"{name}_{step:06d}.mp4"
-        height, width = frames.shape[1:3]
-        with atomic_path(out) as tmp:
-            writer = cv2.VideoWriter(
-                str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height)
-            )
-            if not writer.isOpened():
-                raise OSError(f"OpenCV cannot write mp4 video {out}")
-            for frame in frames:
-                writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-            writer.release()
+        out = write_mp4(self.dir / "videos" / f"{name}_{step:06d}.mp4", frames, fps)
         self._log_media(name, "Video", out, step)
         return out
 

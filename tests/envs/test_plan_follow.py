@@ -42,6 +42,7 @@ def plan_config(tmp_path_factory) -> PlanFollowConfig:
     maps_dir = tmp_path_factory.getbasetemp() / "plan-follow-maps"
     return PlanFollowConfig(
         nav=NavEnvConfig(sim=SimConfig(pano=PanoramaConfig(height=16, width=48)), max_steps=150),
+        map_pano=PanoramaConfig(height=32, width=96),
         maps_dir=str(maps_dir),
         maps=MapsConfig(
             exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)
@@ -98,7 +99,9 @@ def test_map_plans_follow_graph_paths(env, plan_config, task):
         np.testing.assert_allclose(
             td[TASK_PLAN_POSITIONS][:length].numpy(), topo.positions[nodes], atol=1e-5
         )
-        pano = topo.node_pano(plan_config.depth_scale)[nodes]
+        # One map store: node panoramas are stored at map_pano's size, resized to the env's.
+        size = (plan_config.nav.sim.pano.height, plan_config.nav.sim.pano.width)
+        pano = topo.node_pano(plan_config.depth_scale, size)[nodes]
         torch.testing.assert_close(td[keys.PLAN_PANO][:length], torch.from_numpy(pano))
         assert td[keys.PLAN_PANO][length:].eq(0).all()
         start = td[keys.STATE_POSITION].double().numpy()

@@ -80,6 +80,7 @@ def small_env(tmp_path_factory) -> PlanFollowConfig:
         nav=NavEnvConfig(
             sim=SimConfig(pano=PanoramaConfig(height=16, width=48), sliding=True), max_steps=25
         ),
+        map_pano=PanoramaConfig(height=32, width=96),
         maps_dir=str(tmp_path_factory.getbasetemp() / "plan-follow-maps"),
         maps=MapsConfig(
             exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)

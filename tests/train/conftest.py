@@ -17,6 +17,7 @@ from topovln.train import DaggerConfig
 def tiny_dagger(tmp_path_factory) -> DaggerConfig:
     env = PlanFollowConfig(
         nav=NavEnvConfig(sim=SimConfig(pano=PanoramaConfig(height=16, width=48)), max_steps=60),
+        map_pano=PanoramaConfig(height=32, width=96),
         maps_dir=str(tmp_path_factory.getbasetemp() / "plan-follow-maps"),
         maps=MapsConfig(
             exploration=ExplorationConfig(n_trajectories=4, waypoints_per_trajectory=3)

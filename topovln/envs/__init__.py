@@ -1,4 +1,4 @@
-"""TorchRL environments over the simulator: navigation, plan following, full VLN."""
+"""TorchRL environments over the simulator: navigation, plan following, instruction following."""
 
 from topovln.envs.factory import EnvPoolConfig, make_batched_env
 from topovln.envs.nav import NavEnv, NavEnvConfig

@@ -5,9 +5,10 @@ privileged ``("state", ...)`` entries (position, heading) are there for experts 
 Actions are VLN-CE's: STOP=0, FORWARD=1 (0.25 m), TURN_LEFT=2, TURN_RIGHT=3 (15 degrees). A turn
 changes no pixel of the panorama (fixed orientation), so it costs no render.
 
-Task environments (plan following, full VLN) subclass ``NavEnv`` and override the hooks
-``_task_reset`` (choose the start pose and set up the episode), ``_task_observation`` (extra
-entries), ``_task_step`` (reward and termination) and ``_task_specs`` (their spec entries).
+Task environments (plan following ``PlanFollowEnv``, instruction following ``VLNEnv``) subclass
+``NavEnv`` and override the hooks ``_task_reset`` (choose the start pose and set up the episode;
+``_use_house`` switches houses), ``_task_observation`` (extra entries), ``_task_step`` (reward and
+termination) and ``_task_specs`` (their spec entries).
 
 Example:
     >>> from torchrl.envs.utils import check_env_specs
@@ -76,12 +77,11 @@ class NavEnv(EnvBase):
             raise ValueError("NavEnv: give exactly one of scene_seed and house")
         super().__init__(device=device, batch_size=torch.Size([]))
         self.config = config or NavEnvConfig()
-        self.house = house if house is not None else generate_house(scene_seed)
-        self.grid = NavGrid.from_house(self.house, self.config.grid_cell, self.config.agent_radius)
-        self.sim = Simulator(self.house, self.config.sim, self.grid)
+        self._scenes: dict[int, tuple[House, NavGrid, Simulator]] = {}
         self.state: AgentState | None = None
         self._pano = None
         self._pano_xy: tuple[float, float] | None = None
+        self._use_house(house if house is not None else generate_house(scene_seed))
         self._steps = 0
         self._rng = np.random.default_rng(seed)
         self._make_specs()
@@ -113,6 +113,15 @@ class NavEnv(EnvBase):
             terminated=Categorical(2, shape=(1,), dtype=torch.bool),
             truncated=Categorical(2, shape=(1,), dtype=torch.bool),
         )
+
+    def _use_house(self, house: House) -> None:
+        """Make ``house`` the scene of the next episode; task envs whose episodes change houses
+        call it from ``_task_reset``. Each house's grid and simulator are built once and kept."""
+        if house.seed not in self._scenes:
+            grid = NavGrid.from_house(house, self.config.grid_cell, self.config.agent_radius)
+            self._scenes[house.seed] = (house, grid, Simulator(house, self.config.sim, grid))
+        self.house, self.grid, self.sim = self._scenes[house.seed]
+        self._pano_xy = None  # the same position in another house is another panorama
 
     # --- task hooks (override in task environments) -------------------------------------------
 

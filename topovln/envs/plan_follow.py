@@ -60,24 +60,26 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 
 from topovln import keys
+from topovln.envs.motion import MotionStats
 from topovln.envs.nav import NavEnv, NavEnvConfig
-from topovln.expert import ExpertConfig, ExpertFollower, ExpertPlanner, path_length
+from topovln.envs.plan_expert import PlanExpert
+from topovln.expert import ExpertConfig, ExpertPlanner
 from topovln.expert.planner import SNAP_RADIUS
 from topovln.maps import MapsConfig, MapStore
-from topovln.sim import Action, AgentState
+from topovln.sim import Action, AgentState, PanoramaConfig, SimConfig
 from topovln.world import House, scene_id
-from topovln.world.geometry import N_SECTORS, sector_distance, yaw_to_sector
+from topovln.world.geometry import N_SECTORS, yaw_to_sector
 
 TASKS = ("pointgoal", "ag", "predefined")
 
-# Keys of this env beyond topovln.keys (privileged: experts, metrics and evaluation only).
-EXPERT_SUBGOAL = ("expert", "subgoal")  # int64 []: plan index the expert labels refer to
-EXPERT_K = ("expert", "k")  # int64 [1]: privileged localisation, the first node not reached yet
-TASK_KIND = ("task", "kind")  # int64 [1]: index into TASKS
-TASK_SCENE = ("task", "scene")  # int64 [1]: house seed
-TASK_ID = ("task", "id")  # int64 [1]: episode counter of this env (0 at the first reset)
-TASK_PLAN_POSITIONS = ("task", "plan_positions")  # float32 [Kmax, 2], zero padded
-TASK_PLAN_NODES = ("task", "plan_nodes")  # int64 [Kmax]: map node ids, -1 padding / point goal
+# Privileged keys of this env (topovln.keys): experts, metrics and evaluation only.
+EXPERT_SUBGOAL = keys.EXPERT_SUBGOAL
+EXPERT_K = keys.EXPERT_K
+TASK_KIND = keys.TASK_KIND
+TASK_SCENE = keys.TASK_SCENE
+TASK_ID = keys.TASK_ID
+TASK_PLAN_POSITIONS = keys.TASK_PLAN_POSITIONS
+TASK_PLAN_NODES = keys.TASK_PLAN_NODES
 METRICS = (
     "success",
     "steps",
@@ -93,7 +95,6 @@ METRICS = (
 
 _SAMPLE_TRIES = 50  # task draws before reset gives up on a house
 _TARGET_TRIES = 8  # targets tried per start node (a weighted path may have too many nodes)
-_TURNS = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}
 
 
 def metric_key(name: str) -> tuple[str, str]:
@@ -110,7 +111,12 @@ class PlanFollowConfig:
     nav: NavEnvConfig = field(default_factory=NavEnvConfig)
     """Simulator, step limit and navigation grid (the maps are rendered with ``nav.sim``)."""
     maps_dir: str = "cache/maps"
-    """Map store folder (``topovln.maps.MapStore``); maps are built there on first use."""
+    """Map store folder (``topovln.maps.MapStore``); maps are built there on first use. One
+    store serves the planner and the controller: node panoramas are stored at ``map_pano``'s
+    size and resized on load to ``nav.sim.pano``'s."""
+    map_pano: PanoramaConfig = field(default_factory=PanoramaConfig)
+    """Renderer of the stored maps' node panoramas (part of the map cache key; the dataset's
+    ``sim.pano``, so the planner's maps are the controller's)."""
     maps: MapsConfig = field(default_factory=MapsConfig)
     """How the maps are built (part of the map cache key)."""
     maps_seed: int = 0
@@ -173,7 +179,11 @@ class PlanFollowConfig:
     def map_store(self) -> MapStore:
         """The map store the env reads its maps from."""
         return MapStore(
-            self.maps_dir, self.maps, self.nav.sim, self.nav.grid_cell, self.nav.agent_radius
+            self.maps_dir,
+            self.maps,
+            SimConfig(pano=self.map_pano),
+            self.nav.grid_cell,
+            self.nav.agent_radius,
         )
 
 
@@ -192,10 +202,7 @@ class _Episode:
     positions: np.ndarray  # [L, 2] plan node positions
     nodes: np.ndarray  # [L] map node ids (-1 for point goals)
     pano: torch.Tensor  # [Kmax, H, W, 4]
-    reached: set[int] = field(default_factory=set)
     metrics: dict[str, float] = field(default_factory=lambda: dict.fromkeys(METRICS, 0.0))
-    last_action: Action | None = None
-    last_forward: int | None = None  # heading sector of the last FORWARD
 
     @property
     def length(self) -> int:
@@ -229,11 +236,14 @@ class PlanFollowEnv(NavEnv):
             )
         self.maps = maps
         self._graphs = {kind: topo.graph() for kind, topo in maps.items()}
+        size = (cfg.nav.sim.pano.height, cfg.nav.sim.pano.width)
         self._node_pano = {
-            kind: torch.from_numpy(topo.node_pano(cfg.depth_scale)) for kind, topo in maps.items()
+            kind: torch.from_numpy(topo.node_pano(cfg.depth_scale, size))
+            for kind, topo in maps.items()
         }
         self.planner = ExpertPlanner(self.grid, cfg.expert)
-        self.follower = ExpertFollower(self.planner)
+        self.expert = PlanExpert(self.planner, cfg.reach_radius)
+        self.motion = MotionStats()
         self.episode: _Episode | None = None
         self._episodes = 0
         self._k = 1
@@ -304,6 +314,8 @@ class PlanFollowEnv(NavEnv):
         padded = torch.zeros(cfg.max_nodes, *pano.shape[1:], dtype=torch.float32)
         padded[: len(pano)] = pano
         self.episode = _Episode(kind, positions, nodes, padded)
+        self.expert.reset(positions)
+        self.motion.reset()
         self._episodes += 1
         self._k, self._phi_prev = 1, -1
         start = self.grid.snap(positions[0])
@@ -376,27 +388,13 @@ class PlanFollowEnv(NavEnv):
                 ep.metrics["premature_advances"] += 1
 
     def _path_distance(self, a: np.ndarray, b: np.ndarray) -> float:
-        return path_length(self.planner.shortest_path(a, b))
+        return self.expert.path_distance(a, b)
 
     def _task_step(self, action: Action, collided: bool) -> tuple[float, bool]:
         ep, cfg = self.episode, self.task_config
         m = ep.metrics
-        m["steps"] += 1
-        m["path_length"] += math.hypot(
-            self.state.x - self._prev_xy[0], self.state.y - self._prev_xy[1]
-        )
-        m["collisions"] += float(collided)
-        if ep.last_action is not None and _TURNS.get(action) == ep.last_action:
-            m["oscillations"] += 1
-        ep.last_action = action
-        if action == Action.FORWARD:
-            sector = yaw_to_sector(self.state.heading)
-            if (
-                ep.last_forward is not None
-                and sector_distance(sector, ep.last_forward) > N_SECTORS // 4
-            ):
-                m["reversals"] += 1
-            ep.last_forward = sector
+        self.motion.update(action, self._prev_xy, self.state.position, self.state.heading, collided)
+        m.update(self.motion.values)
         stop = action == Action.STOP
         if stop or self._steps >= cfg.nav.max_steps:
             m["distance_to_goal"] = self.grid.geodesic_distance(
@@ -439,30 +437,16 @@ class PlanFollowEnv(NavEnv):
         }
 
     def _mark_reached(self) -> None:
-        ep, pos = self.episode, self.state.position
-        radius = self.task_config.reach_radius
-        for node in range(1, ep.length):
-            if node in ep.reached or np.linalg.norm(ep.positions[node] - pos) > radius:
-                continue  # the path distance is at least the straight-line one
-            if self._path_distance(pos, ep.positions[node]) <= radius:
-                ep.reached.add(node)
-        ep.metrics["nodes_reached"] = float(len(ep.reached))
+        self.episode.metrics["nodes_reached"] = float(self.expert.mark_reached(self.state.position))
 
     def _expert_k(self) -> int:
-        ep, k = self.episode, 1
-        while k < ep.length and k in ep.reached:
-            k += 1
-        return k
+        return self.expert.first_unreached()
 
     def _labels(self) -> tuple[int, float, Action]:
         """(phi*, rho*) towards subgoal k (phi* = -1 when the plan is finished) and the expert
         action towards the first node from k on not reached yet (the final node last)."""
         ep, pos = self.episode, self.state.position
-        target = self._k
-        while target < ep.length - 1 and target in ep.reached:
-            target += 1
-        target = min(target, ep.length - 1)
-        action = self.follower.act(pos, self.state.heading, ep.positions[target])
+        action = self.expert.action(pos, self.state.heading, self._k)
         if self._k >= ep.length:
             return -1, 0.0, action
         subgoal = ep.positions[self._k]

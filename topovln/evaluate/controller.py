@@ -39,8 +39,8 @@ from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
 from topovln.evaluate.metrics import spl, wilson_interval
 from topovln.io import atomic_write_text
 from topovln.modules.controller import ControllerConfig, HighLevelController
+from topovln.modules.controller.checkpoint import load_controller
 from topovln.policies import build_controller_policy
-from topovln.train.checkpoint import load_controller
 from topovln.train.collection import ExpertLocalisation, task_envs
 from topovln.train.controller import DaggerConfig
 from topovln.train.rollouts import EpisodeResult, run_episodes

@@ -31,13 +31,14 @@ import numpy as np
 import torch
 
 from topovln.data.files import SPLITS, load_vocab
+from topovln.data.source import DatasetMaps
 from topovln.evaluate.metrics import episode_metrics, summarize
 from topovln.io import atomic_write_text
 from topovln.maps import MAP_KINDS
 from topovln.modules.features import FeatureConfig, NodeFeatureExtractor, build_extractor
 from topovln.modules.planner import CMTP, PlannerConfig, PlannerInputs
-from topovln.train.planner import load_planner, predict_plans, stop_aware
-from topovln.train.planner_data import DatasetMaps, PlannerData, load_planner_data
+from topovln.modules.planner.checkpoint import load_planner, predict_plans, stop_aware
+from topovln.train.planner_data import PlannerData, load_planner_data
 
 # Metrics a never-stopping planner (cmtp_ns) has.
 NO_STOP_METRICS = ("os", "path_length")

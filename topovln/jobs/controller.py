@@ -14,6 +14,7 @@ import numpy as np
 
 from topovln.envs.plan_follow import TASKS
 from topovln.evaluate.controller import ControllerEvalConfig, evaluate_controller
+from topovln.io import atomic_path
 from topovln.recipes import Recipe, register_job
 from topovln.tracking import Run, progress
 from topovln.train.checkpoint import CONTROLLER
@@ -28,6 +29,9 @@ class ControllerDaggerJob(DaggerConfig):
     resume: str | None = None
     """Run directory of an interrupted run to continue (its checkpoint and buffer live there and
     its schedule goes on); null starts afresh in this run's directory."""
+    export: str | None = None
+    """Where the trained controller file is also copied (e.g. models/controller/cpu.pt, which
+    recipes/vln_eval.yaml reads); null copies it nowhere."""
 
 
 @register_job("controller_dagger", config=ControllerDaggerJob)
@@ -50,10 +54,14 @@ def run_controller_dagger(recipe: Recipe[ControllerDaggerJob], run: Run) -> dict
     result = train_controller(cfg, state_dir, recipe.seed, on_iteration)
     if state_dir != run.dir:
         shutil.copyfile(result.controller_path, run.dir / CONTROLLER)
+    if cfg.export:
+        with atomic_path(cfg.export) as tmp:
+            shutil.copyfile(result.controller_path, tmp)
     history = result.history
     last = history[-1]
     return {
         "controller": str(run.dir / CONTROLLER),
+        "export": cfg.export,
         "state_dir": str(state_dir),
         "iterations": len(history),
         "frames_total": last["frames_total"],

@@ -8,12 +8,12 @@ from pathlib import Path
 
 from topovln.data.config import DatasetConfig
 from topovln.data.files import card_file, load_card
+from topovln.data.source import DatasetMaps
 from topovln.evaluate.planner import PlannerEvalConfig, evaluate_planners
 from topovln.modules.features import FeatureConfig
 from topovln.recipes import Recipe, build, register_job
 from topovln.tracking import Run
 from topovln.train.planner import PlannerTrainConfig, pretrain_node_encoder, train_planner
-from topovln.train.planner_data import DatasetMaps
 from topovln.viz.attention import attention_figure
 
 

@@ -18,6 +18,7 @@ Example:
 
 from __future__ import annotations
 
+import hashlib
 import re
 from collections import Counter
 from collections.abc import Iterable, Sequence
@@ -71,6 +72,12 @@ class Vocab:
             counts.update(tokenize(text))
         kept = [w for w, n in counts.items() if n >= min_count and w not in SPECIAL_TOKENS]
         return cls(SPECIAL_TOKENS + tuple(kept))
+
+    @cached_property
+    def digest(self) -> str:
+        """First 16 hex digits of the SHA-256 of the words in index order: two vocabularies
+        tokenise alike exactly when their digests agree."""
+        return hashlib.sha256("\n".join(self.words).encode()).hexdigest()[:16]
 
     @cached_property
     def stoi(self) -> dict[str, int]:

@@ -9,7 +9,7 @@ from topovln.maps.reachability import (
     edge_category,
     reachability,
 )
-from topovln.maps.store import MapStore
+from topovln.maps.store import MapStore, node_feature_path
 from topovln.maps.topomap import MAP_KINDS, TopoMap
 
 __all__ = [
@@ -17,6 +17,7 @@ __all__ = [
     "N_EDGE_CATEGORIES",
     "ExplorationConfig",
     "MapStore",
+    "node_feature_path",
     "MapsConfig",
     "PredefinedConfig",
     "ReachabilityConfig",

@@ -15,7 +15,7 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-from topovln.io import atomic_write_text
+from topovln.io import atomic_write_text, file_digest
 from topovln.maps.build import MapsConfig, build_maps, maps_key
 from topovln.maps.topomap import TopoMap
 from topovln.world.house import House
@@ -73,3 +73,14 @@ class MapStore:
         atomic_write_text(inputs, json.dumps({"key": key, "scene_id": scene_id}, indent=1))
         self.built += 1
         return maps
+
+
+def node_feature_path(
+    topo: TopoMap, map_file: str | Path, feature_digest: str, cache_dir: str | Path
+) -> Path:
+    """Where the node features of the map stored in ``map_file`` are cached for the extractor
+    with digest ``feature_digest`` (float32 [N, F] ``.npy``, written by
+    ``topovln.modules.features.map_features``); keyed by the map file's bytes, so a rebuilt map
+    never reads stale features."""
+    name = f"{topo.scene_id}-{topo.kind}-{file_digest(map_file)}-{feature_digest}.npy"
+    return Path(cache_dir) / name

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cv2
 import networkx as nx
 import numpy as np
 import torch
@@ -135,12 +136,27 @@ class TopoMap:
         d = np.linalg.norm(self.positions - np.asarray(xy, dtype=np.float64)[None], axis=1)
         return int(np.argmin(d))
 
-    def node_pano(self, depth_scale: float = 10.0) -> np.ndarray:
-        """Float32 [N, H, W, 4]: RGB / 255 and depth / ``depth_scale`` (the controller input)."""
-        return np.concatenate(
+    def node_pano(
+        self, depth_scale: float = 10.0, size: tuple[int, int] | None = None
+    ) -> np.ndarray:
+        """Float32 [N, H, W, 4]: RGB / 255 and depth / ``depth_scale`` (the controller input).
+
+        ``size`` = (H, W) resizes the panoramas (area averaging when shrinking), so one stored
+        map serves controllers of any panorama size; None keeps the stored size.
+        """
+        pano = np.concatenate(
             [self.rgb.astype(np.float32) / 255.0, self.depth.astype(np.float32) / depth_scale],
             axis=-1,
         )
+        if size is None or tuple(size) == pano.shape[1:3]:
+            return pano
+        h, w = size
+        shrink = h <= pano.shape[1] and w <= pano.shape[2]
+        interp = cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
+        out = np.empty((len(pano), h, w, 4), np.float32)
+        for i, p in enumerate(pano):
+            out[i] = cv2.resize(p, (w, h), interpolation=interp)
+        return out
 
     def to_tensordict(self, node_feat: torch.Tensor | None = None) -> TensorDict:
         """The planner's ``("map", ...)`` entries (unbatched; stack or pad to batch)."""

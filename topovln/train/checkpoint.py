@@ -4,7 +4,7 @@
 torch RNG, iteration history and the buffer's length and write count; the samples themselves
 stay in ``<state_dir>/buffer`` (the replay buffer's memmap storage, whose metadata
 ``buffer.dumps`` rewrites first). ``<state_dir>/controller.pt`` holds what evaluation needs: the
-controller config and the C_high weights.
+controller config and the C_high weights (``topovln.modules.controller.checkpoint``).
 
 Example:
     >>> cfg, c_high = load_controller("runs/controller_dagger-.../controller.pt")
@@ -12,7 +12,6 @@ Example:
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +19,17 @@ import torch
 from torchrl.data import ReplayBuffer
 
 from topovln.io import atomic_path
-from topovln.modules.controller import ControllerConfig, HighLevelController
+from topovln.modules.controller.checkpoint import load_controller, save_controller
+
+__all__ = [
+    "BUFFER",
+    "CHECKPOINT",
+    "CONTROLLER",
+    "load_checkpoint",
+    "load_controller",
+    "save_checkpoint",
+    "save_controller",
+]
 
 CHECKPOINT = "checkpoint.pt"
 CONTROLLER = "controller.pt"
@@ -45,25 +54,3 @@ def load_checkpoint(state_dir: Path) -> dict[str, Any] | None:
         return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:  # a foreign or truncated file
         raise ValueError(f"{path}: not a topovln DAgger checkpoint ({e})") from None
-
-
-def save_controller(path: Path, config: ControllerConfig, c_high: HighLevelController) -> Path:
-    """Write the controller config and C_high weights (atomically)."""
-    with atomic_path(path) as tmp:
-        torch.save({"config": asdict(config), "model": c_high.state_dict()}, tmp)
-    return path
-
-
-def load_controller(path: str | Path) -> tuple[ControllerConfig, HighLevelController]:
-    """The controller config and C_high (in eval mode) saved by :func:`save_controller`."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such controller checkpoint")
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-        config = ControllerConfig(**data["config"])
-    except Exception as e:
-        raise ValueError(f"{path}: not a topovln controller checkpoint ({e})") from None
-    c_high = HighLevelController(config)
-    c_high.load_state_dict(data["model"])
-    return config, c_high.eval()

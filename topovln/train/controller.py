@@ -176,14 +176,15 @@ class DaggerConfig:
                 controller=ControllerConfig.preset("cpu", pano_height=32, pano_width=96),
                 env=PlanFollowConfig(
                     nav=NavEnvConfig(sim=SimConfig(pano=pano, sliding=True), max_steps=300),
-                    maps_dir="cache/maps-32x96",
                 ),
             )
         if name == "paper":
             pano = PanoramaConfig.preset("paper")
             return cls(
                 controller=ControllerConfig.preset("paper"),
-                env=PlanFollowConfig(nav=NavEnvConfig(sim=SimConfig(pano=pano, sliding=True))),
+                env=PlanFollowConfig(
+                    nav=NavEnvConfig(sim=SimConfig(pano=pano, sliding=True)), map_pano=pano
+                ),
                 train_scenes=tuple(range(61)),
                 eval_scenes=(0, 1, 2, 3),
                 workers=8,

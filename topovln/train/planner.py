@@ -23,7 +23,7 @@ import os
 import shutil
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from topovln.data.files import load_vocab
+from topovln.data.source import DatasetMaps
 from topovln.io import atomic_path
 from topovln.modules.features import (
     FeatureConfig,
@@ -45,20 +46,24 @@ from topovln.modules.planner import (
     CMTP,
     GNNPlanner,
     PlannerConfig,
-    PlannerInputs,
     build_planner,
     param_groups,
 )
+from topovln.modules.planner.checkpoint import (
+    planner_state,
+    predict_plans,
+    read_planner_checkpoint,
+    save_planner_checkpoint,
+    stop_aware,
+)
 from topovln.train.planner_data import (
     MAP_KIND_CHOICES,
-    DatasetMaps,
     PlannerData,
     load_planner_data,
     map_kinds,
 )
 from topovln.world import scene_id
 
-CHECKPOINT_FORMAT = 1
 SELECT_CHOICES = ("last", "best")
 
 
@@ -222,27 +227,6 @@ def warmup_linear(warmup: int, total: int) -> Callable[[int], float]:
     return factor
 
 
-def stop_aware(variant: str) -> bool:
-    """Whether the variant decides when to stop (cmtp_ns runs max_steps and has no SR / NE)."""
-    return variant != "cmtp_ns"
-
-
-@torch.no_grad()
-def predict_plans(
-    model: CMTP | GNNPlanner, data: PlannerData, batch_size: int, max_steps: int | None = None
-) -> list[np.ndarray]:
-    """The model's plan (node ids, start first) for every sample, in sample order."""
-    was_training = model.training
-    model.eval()
-    plans: list[np.ndarray] = [np.zeros(0, np.int64)] * len(data)
-    for rows, batch in data.batches(batch_size):
-        nodes, length = model.plan(PlannerInputs.from_tensordict(batch), max_steps)
-        for r, p, n in zip(rows, nodes.numpy(), length.numpy(), strict=True):
-            plans[int(r)] = p[:n].copy()
-    model.train(was_training)
-    return plans
-
-
 def plan_outcomes(data: PlannerData, plans: list[np.ndarray]) -> dict[str, np.ndarray]:
     """Per sample: "ne" (geodesic metres, last node to goal), "sr" and "os" (0/1, within the
     episode's goal radius at the last / at any plan node)."""
@@ -276,59 +260,6 @@ def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> di
 
 
 # --- checkpoints -----------------------------------------------------------------------------
-
-
-def save_planner_checkpoint(path: str | os.PathLike[str], state: dict[str, Any]) -> Path:
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        torch.save(state, tmp)
-    return path
-
-
-def read_planner_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """A planner checkpoint's contents; a missing or foreign file raises naming it."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such planner checkpoint")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # truncated or foreign file
-        raise ValueError(f"{path}: not a topovln planner checkpoint ({e})") from None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path}: not a topovln planner checkpoint (format {CHECKPOINT_FORMAT})")
-    return state
-
-
-def _tuples(cls: type, data: dict[str, Any]) -> Any:
-    """A frozen config dataclass from its asdict() form (lists back to tuples)."""
-    names = {f.name for f in fields(cls)}
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
-
-
-DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps")
-
-
-def load_planner(
-    path: str | os.PathLike[str], decoding: Mapping[str, Any] | None = None
-) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
-    """(model in eval mode, its planner config, its feature config, checkpoint metadata:
-    "feature_digest", "map_kind", "epoch", "history").
-
-    `decoding` overrides how plans are decoded without touching the weights: any of
-    DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask)."""
-    state = read_planner_checkpoint(path)
-    pcfg = _tuples(PlannerConfig, state["planner_config"])
-    unknown = sorted(set(decoding or {}) - set(DECODING_FIELDS))
-    if unknown:
-        raise ValueError(
-            f"load_planner({path}): {unknown} are no decoding fields {DECODING_FIELDS}"
-        )
-    pcfg = replace(pcfg, **(decoding or {}))
-    fcfg = _tuples(FeatureConfig, state["features"])
-    model = build_planner(pcfg)
-    model.load_state_dict(state["model"])
-    meta = {k: state[k] for k in ("feature_digest", "map_kind", "epoch", "history")}
-    return model.eval(), pcfg, fcfg, meta
 
 
 # --- the loop --------------------------------------------------------------------------------
@@ -433,21 +364,20 @@ def train_planner(
         }
         history.append(metrics)
         log({f"epoch/{k}": v for k, v in metrics.items() if k != "epoch"}, epoch)
-        state = {
-            "format": CHECKPOINT_FORMAT,
-            "planner_config": asdict(pcfg),
-            "features": asdict(config.features),
-            "feature_digest": extractor.digest,
-            "map_kind": config.map_kind,
-            "dataset": str(config.dataset),
-            "epoch": epoch,
-            "model": model.state_dict(),
-            "optimizer": opt.state_dict(),
-            "scheduler": sched.state_dict(),
-            "numpy_rng": rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
-            "history": history,
-        }
+        state = planner_state(
+            model,
+            config.features,
+            extractor.digest,
+            config.map_kind,
+            vocab.digest,
+            dataset=str(config.dataset),
+            epoch=epoch,
+            optimizer=opt.state_dict(),
+            scheduler=sched.state_dict(),
+            numpy_rng=rng.bit_generator.state,
+            torch_rng=torch.get_rng_state(),
+            history=history,
+        )
         save_planner_checkpoint(ckpt_dir / "last.pt", state)
         if metrics[f"val_{key}"] >= max(h[f"val_{key}"] for h in history):
             save_planner_checkpoint(ckpt_dir / "best.pt", state)

@@ -16,7 +16,6 @@ import os
 from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -24,13 +23,12 @@ from tensordict import TensorDict
 from torch.nn.utils.rnn import pad_sequence
 
 from topovln import keys
-from topovln.data.config import DatasetConfig
 from topovln.data.episode import Episode
-from topovln.data.files import load_scene, load_split
-from topovln.maps import MapStore, TopoMap
+from topovln.data.source import DatasetMaps
+from topovln.maps import TopoMap
 from topovln.modules.features import NodeFeatureExtractor, map_features
 from topovln.modules.planner import PLAN_START, PLAN_TARGET
-from topovln.world import House, NavGrid
+from topovln.world import NavGrid
 
 MAP_KIND_CHOICES = ("ag", "predefined", "both")
 # NavGrid.distance_field is at most 8 % longer than the geodesic; values within this slack and
@@ -43,61 +41,6 @@ def map_kinds(choice: str) -> tuple[str, ...]:
     if choice not in MAP_KIND_CHOICES:
         raise ValueError(f"map_kind={choice!r}: expected one of {MAP_KIND_CHOICES}")
     return ("ag", "predefined") if choice == "both" else (choice,)
-
-
-class DatasetMaps:
-    """The houses, maps and navigation grids of dataset folder `root`, built with `config` (the
-    card's "config" block): maps come from the map store under `maps_cache`, built there if
-    missing."""
-
-    def __init__(
-        self,
-        root: str | os.PathLike[str],
-        config: DatasetConfig,
-        maps_cache: str | os.PathLike[str],
-    ) -> None:
-        self.root = Path(root)
-        self.config = config
-        self.store = MapStore(
-            maps_cache,
-            config.maps,
-            config.sim,
-            grid_cell=config.house.nav_cell,
-            agent_radius=config.house.agent_radius,
-        )
-        self._houses: dict[str, House] = {}
-        self._maps: dict[str, dict[str, TopoMap]] = {}
-        self._grids: dict[str, NavGrid] = {}
-
-    @property
-    def kinds(self) -> tuple[str, ...]:
-        return tuple(self.config.maps.kinds)
-
-    def house(self, scene_id: str) -> House:
-        if scene_id not in self._houses:
-            self._houses[scene_id] = load_scene(self.root, scene_id)
-        return self._houses[scene_id]
-
-    def maps(self, scene_id: str) -> dict[str, TopoMap]:
-        if scene_id not in self._maps:
-            self._maps[scene_id] = self.store.get(
-                self.house(scene_id), scene_id, self.config.maps_seed
-            )
-        return self._maps[scene_id]
-
-    def map_file(self, scene_id: str, kind: str) -> Path:
-        return self.store.paths(scene_id)[kind]
-
-    def grid(self, scene_id: str) -> NavGrid:
-        if scene_id not in self._grids:
-            h = self.config.house
-            self._grids[scene_id] = NavGrid.from_house(
-                self.house(scene_id), h.nav_cell, h.agent_radius
-            )
-        return self._grids[scene_id]
-
-    def episodes(self, split: str) -> list[Episode]:
-        return load_split(self.root, split)
 
 
 @dataclass(frozen=True)

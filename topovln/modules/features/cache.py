@@ -16,10 +16,10 @@ import numpy as np
 import torch
 
 from topovln.io import atomic_path
+from topovln.maps.store import node_feature_path
 from topovln.maps.topomap import TopoMap
 from topovln.modules.features.extractors import NodeFeatureExtractor
 from topovln.modules.features.labels import panorama_tensor
-from topovln.modules.features.pretrain import file_digest
 
 EXTRACT_BATCH = 64
 
@@ -31,8 +31,7 @@ def feature_cache_path(
     cache_dir: str | os.PathLike[str],
 ) -> Path:
     """Where the features of the map stored in `map_file` are cached for `extractor`."""
-    name = f"{topo.scene_id}-{topo.kind}-{file_digest(map_file)}-{extractor.digest}.npy"
-    return Path(cache_dir) / name
+    return node_feature_path(topo, map_file, extractor.digest, cache_dir)
 
 
 def extract_node_features(topo: TopoMap, extractor: NodeFeatureExtractor) -> torch.Tensor:

@@ -17,8 +17,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from topovln.io import file_digest
 from topovln.modules.features.config import FeatureConfig
-from topovln.modules.features.pretrain import file_digest, load_encoder
+from topovln.modules.features.pretrain import load_encoder
 
 # ImageNet statistics of torchvision's classification weights.
 IMAGENET_MEAN = (0.485, 0.456, 0.406)

@@ -7,7 +7,6 @@ Example:
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
 from collections.abc import Callable
@@ -19,7 +18,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from topovln.io import atomic_path
+from topovln.io import atomic_path, file_digest
 from topovln.modules.features.config import FeatureConfig
 from topovln.modules.features.labels import NO_ROOM, OBJECT_NAMES, Views
 from topovln.modules.features.network import PanoramaFeatureNet
@@ -190,12 +189,3 @@ def load_encoder(
     model.load_state_dict(state["state_dict"])
     model.eval().requires_grad_(False)
     return model, {"metrics": state["metrics"], "digest": file_digest(path)}
-
-
-def file_digest(path: str | os.PathLike[str]) -> str:
-    """First 16 hex digits of the SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()[:16]

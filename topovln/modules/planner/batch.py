@@ -9,9 +9,8 @@ from tensordict import TensorDictBase
 
 from topovln import keys
 
-# Not in keys.py (owned elsewhere); the lead may move them there.
-PLAN_START = ("plan", "start")  # int64 [B]: the node the plan starts from
-PLAN_TARGET = ("expert", "plan")  # int64 [B, T]: ground-truth node path, start first, -1 padded
+PLAN_START = keys.PLAN_START
+PLAN_TARGET = keys.EXPERT_PLAN
 
 MAP_INPUT_KEYS = (
     keys.MAP_NODE_FEAT,

@@ -1,0 +1,154 @@
+"""VLNEnv on the tiny real dataset: specs alone and in ParallelEnv(2), episode loading, carried
+plan state, and eval sampling that runs every episode exactly once across workers."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs import ParallelEnv, SerialEnv
+from torchrl.envs.utils import check_env_specs
+
+from topovln import keys
+from topovln.data.files import load_split
+from topovln.envs import NavEnvConfig
+from topovln.envs.vln import ACTION_EXPERT, VLNEnv, VLNEnvConfig, episodes_of_worker
+from topovln.sim import PanoramaConfig, SimConfig
+
+
+def env_config(setup, **overrides) -> VLNEnvConfig:
+    h, w = setup["pano"]
+    nav = NavEnvConfig(sim=SimConfig(pano=PanoramaConfig(height=h, width=w), sliding=True))
+    base = dict(
+        nav=nav,
+        dataset=str(setup["data"]),
+        maps_cache=setup["maps"],
+        split="val_unseen",
+        map_kind="ag",
+        feature_digest=setup["digest"],
+        feature_dir=setup["feat"],
+    )
+    return VLNEnvConfig(**{**base, **overrides})
+
+
+@pytest.fixture(scope="module")
+def env(vln_setup):
+    env = VLNEnv(env_config(vln_setup), vln_setup["config"])
+    yield env
+    env.close()
+
+
+def test_specs_pass_alone_and_in_a_parallel_env(vln_setup, env):
+    check_env_specs(env)
+    cfg = env_config(vln_setup, map_kind="predefined")
+    makers = [
+        functools.partial(VLNEnv, cfg, vln_setup["config"], worker=w, workers=2) for w in (0, 1)
+    ]
+    penv = ParallelEnv(2, makers)
+    try:
+        check_env_specs(penv)
+    finally:
+        penv.close()
+
+
+def test_reset_loads_the_episode_its_map_and_an_empty_plan(vln_setup, env):
+    td = env.reset()
+    ep = env.episode
+    assert td[keys.EPISODE_ID].item() == ep.episode_id
+    np.testing.assert_allclose(td[keys.STATE_POSITION].numpy(), ep.start_position, atol=1e-5)
+    assert td[keys.PLAN_START].item() == ep.node_path("ag")[0]
+    assert td[keys.PLAN_LENGTH].item() == 0 and td[keys.PLAN_K].item() == 1
+    n = env.maps_of(ep.scene_id).num_nodes
+    assert td[keys.MAP_NODE_MASK].sum().item() == n
+    assert td[keys.MAP_NODE_PANO].shape[-3:] == (*vln_setup["pano"], 4)  # resized on load
+    assert td[keys.MAP_NODE_PANO][n:].eq(0).all()
+    tokens = [t for t in ep.instruction_tokens if t]
+    assert td[keys.INSTR_MASK].sum().item() == len(tokens)
+    gt = td[keys.TASK_GT_NODES]
+    assert gt[gt >= 0].tolist() == list(ep.node_path("ag"))
+
+
+def test_the_env_carries_the_plan_and_executes_the_expert_action(env):
+    td = env.reset()
+    path = td[keys.TASK_GT_NODES]
+    td[keys.PLAN_NODES] = path
+    td[keys.PLAN_LENGTH] = (path >= 0).sum().reshape(1)
+    td[keys.ACTION] = torch.tensor(ACTION_EXPERT)
+    out = env.step(td)["next"]
+    assert torch.equal(out[keys.PLAN_NODES], path)
+    assert out[keys.PLAN_LENGTH].item() == (path >= 0).sum().item()
+    assert out[keys.metric("steps")].item() == 1
+
+
+def test_the_expert_action_needs_a_plan(env):
+    td = env.reset()
+    td[keys.ACTION] = torch.tensor(ACTION_EXPERT)
+    with pytest.raises(ValueError, match="needs a plan"):
+        env.step(td)
+
+
+def test_unknown_episode_ids_are_an_error(vln_setup):
+    with pytest.raises(ValueError, match=r"episode ids \[987654\] are not in split"):
+        VLNEnv(env_config(vln_setup, episode_ids=(987654,)), vln_setup["config"])
+
+
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_eval_shares_cover_every_episode_once(vln_setup, workers):
+    cfg = env_config(vln_setup)
+    n = len(load_split(vln_setup["data"], "val_unseen"))
+    envs = [VLNEnv(cfg, vln_setup["config"], worker=w, workers=workers) for w in range(workers)]
+    seen = []
+    for w, env in enumerate(envs):
+        for _ in range(episodes_of_worker(n, w, workers)):
+            env.reset()
+            seen.append(env.episode.episode_id)
+        env.close()
+    assert sorted(seen) == sorted(
+        ep.episode_id for ep in load_split(vln_setup["data"], "val_unseen")
+    )
+
+
+def test_exactly_once_across_two_parallel_workers(vln_setup):
+    from topovln.evaluate.vln import rollout_episodes
+    from topovln.policies.registry import (
+        AgentContext,
+        ControllerSpec,
+        PlannerSpec,
+        build_controller_component,
+        build_planner_component,
+    )
+    from topovln.policies.vln import build_vln_policy
+
+    cfg = env_config(vln_setup, feature_digest=None)
+    ctx = AgentContext("ag", cfg.max_plan_nodes, 0, "")
+    policy = build_vln_policy(
+        build_planner_component(PlannerSpec("shortest_path"), ctx).module,
+        build_controller_component(ControllerSpec("expert"), ctx).module,
+    )
+    makers = [
+        functools.partial(VLNEnv, cfg, vln_setup["config"], worker=w, workers=2) for w in (0, 1)
+    ]
+    env = ParallelEnv(2, makers)
+    try:
+        n = len(load_split(vln_setup["data"], "val_unseen"))
+        runs = rollout_episodes(env, policy, [episodes_of_worker(n, w, 2) for w in (0, 1)])
+    finally:
+        env.close()
+    ids = [r.episode_id for r in runs]
+    assert len(ids) == len(set(ids)) == n
+    assert sorted(ids) == sorted(
+        ep.episode_id for ep in load_split(vln_setup["data"], "val_unseen")
+    )
+    assert all(r.stopped for r in runs)
+
+
+def test_a_serial_env_works_too(vln_setup):
+    cfg = env_config(vln_setup)
+    env = SerialEnv(1, [functools.partial(VLNEnv, cfg, vln_setup["config"])])
+    try:
+        td = env.reset()
+        assert td[keys.MAP_NODE_FEAT].shape[0] == 1
+    finally:
+        env.close()

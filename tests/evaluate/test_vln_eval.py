@@ -1,0 +1,251 @@
+"""vln_eval end to end on the tiny real dataset (SAPIEN-rendered VLNEnv workers, TorchRL
+ParallelEnv): Table 3 files, the oracle agent's success, metrics that agree with the leaderboard
+file, user components registered from one file, the navigate command, and bad input."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from topovln.cli import main
+from topovln.data.files import load_ground_truth, load_scene, load_split
+from topovln.data.vlnce import vlnce_to_world
+from topovln.evaluate.metrics import ndtw, path_length
+from topovln.evaluate.vln import dedup
+from topovln.world import NavGrid
+
+
+def write_recipe(setup, tmp_path: Path, agents: list[dict], **extra) -> Path:
+    recipe = {
+        "job": "vln_eval",
+        "name": "vln_eval",
+        "seed": 0,
+        "tracking": {"backends": ["csv"]},
+        "runs_dir": str(tmp_path / "runs"),
+        "dataset": str(setup["data"]),
+        "maps_cache": setup["maps"],
+        "agents": agents,
+        "kinds": ["ag"],
+        "splits": ["val_unseen"],
+        "workers": 2,
+        "pictures": 1,
+        "videos": 1,
+        "bootstrap_resamples": 50,
+        **extra,
+    }
+    path = tmp_path / "vln_eval.yaml"
+    path.write_text(yaml.safe_dump(recipe))
+    return path
+
+
+def run_dir(tmp_path: Path) -> Path:
+    (run,) = (tmp_path / "runs").iterdir()
+    return run
+
+
+def agents(setup) -> list[dict]:
+    learned = {"name": "learned", "checkpoint": str(setup["controller"])}
+    cmtp = {"name": "cmtp", "checkpoint": str(setup["planner"])}
+    return [
+        {"planner": {"name": "shortest_path"}, "controller": {"name": "expert"}},
+        {"planner": cmtp, "controller": learned},
+        {"planner": cmtp, "controller": {"name": "expert"}},
+    ]
+
+
+@pytest.fixture(scope="module")
+def evaluated(vln_setup, tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("vln-eval")
+    assert main(["run", str(write_recipe(vln_setup, tmp, agents(vln_setup)))]) == 0
+    return run_dir(tmp)
+
+
+def test_the_run_writes_table_3(evaluated, vln_setup):
+    rows = json.loads((evaluated / "results.json").read_text())
+    n = len(load_split(vln_setup["data"], "val_unseen"))
+    assert [r["agent"] for r in rows] == [
+        "Shortest path + Expert",
+        "CMTP + Learned (sigma2=3)",
+        "CMTP + Expert",
+    ]
+    for r in rows:
+        assert {"planner", "controller", "map", "split", "episodes", "ps", "cs", "sr", "os"} <= set(
+            r
+        )
+        assert {"ne", "spl", "ndtw", "sdtw"} <= set(r)
+        assert r["episodes"] + r["skipped"] == n and all(0 <= r[k] <= 1 for k in ("sr", "spl"))
+    oracle, learned, _ = rows
+    assert oracle["oracle"] and not learned["oracle"]
+    assert oracle["sr"] >= 0.95 and oracle["ps"] == 1.0  # else the env, maps or metrics are wrong
+    table = (evaluated / "table.md").read_text()
+    assert "Shortest path + Expert (diagnostic)" in table and "CMTP + Learned (sigma2=3) |" in table
+    assert len(list((evaluated / "predictions").glob("*.json"))) == 3
+    assert list((evaluated / "images").rglob("*.png")) and list(
+        (evaluated / "videos").rglob("*.mp4")
+    )
+
+
+def test_metrics_agree_with_the_leaderboard_file(evaluated, vln_setup):
+    """SR, NE, nDTW and path length recomputed from the predictions file and the split's
+    _gt.json.gz are the run's numbers."""
+    data = vln_setup["data"]
+    episodes = {ep.episode_id: ep for ep in load_split(data, "val_unseen")}
+    gt = load_ground_truth(data, "val_unseen")
+    cfg = vln_setup["config"]
+    grids: dict[str, NavGrid] = {}
+    for row in json.loads((evaluated / "results.json").read_text()):
+        name = row["agent"].lower().replace(" + ", "-").replace(" ", "-")
+        name = "".join(c if c.isalnum() else "-" for c in name).strip("-")
+        name = "-".join(p for p in name.split("-") if p)
+        pred = json.loads((evaluated / "predictions" / f"{name}_ag_val_unseen.json").read_text())
+        assert len(pred) == row["episodes"]
+        sr, ne, nd, pl = [], [], [], []
+        for eid, steps in pred.items():
+            ep = episodes[int(eid)]
+            if ep.scene_id not in grids:
+                h = cfg.house
+                grids[ep.scene_id] = NavGrid.from_house(
+                    load_scene(data, ep.scene_id), h.nav_cell, h.agent_radius
+                )
+            xy = np.array([vlnce_to_world(s["position"]) for s in steps])
+            assert not any(s["stop"] for s in steps[:-1])
+            np.testing.assert_allclose(xy[0], ep.start_position, atol=1e-5)
+            dist = grids[ep.scene_id].geodesic_distance(xy[-1], np.asarray(ep.goal_position))
+            ne.append(dist)
+            sr.append(float(steps[-1]["stop"] and dist < ep.goal_radius))
+            nd.append(ndtw(dedup(xy), gt[int(eid)].locations))
+            pl.append(path_length(xy))
+        assert row["sr"] == pytest.approx(np.mean(sr))
+        assert row["ne"] == pytest.approx(np.mean(ne), rel=1e-6)
+        assert row["ndtw"] == pytest.approx(np.mean(nd), rel=1e-6)
+        assert row["path_length"] == pytest.approx(np.mean(pl), rel=1e-6)
+
+
+STAY = '''
+"""A planner that plans nothing: the plan is the start node, so the agent stops at once."""
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+
+from topovln import keys
+from topovln.policies.registry import BuiltPlanner, register_planner
+
+
+class StayAtStart(nn.Module):
+    def forward(self, start):
+        return start[:, None], torch.ones_like(start)
+
+
+@register_planner("stay")
+def stay(spec, context):
+    module = TensorDictModule(
+        StayAtStart(), in_keys=[keys.PLAN_START], out_keys=[keys.PLAN_NODES, keys.PLAN_LENGTH]
+    )
+    return BuiltPlanner(module, label="Stay")
+'''
+
+
+def test_a_new_planner_is_one_file_and_one_recipe_key(vln_setup, tmp_path):
+    """The README's example component, registered from its file through `imports`."""
+    plugin = tmp_path / "stay_planner.py"
+    plugin.write_text(textwrap.dedent(STAY))
+    recipe = write_recipe(
+        vln_setup,
+        tmp_path,
+        [
+            {
+                "planner": {"name": "stay"},
+                "controller": {"name": "learned", "checkpoint": str(vln_setup["controller"])},
+            }
+        ],
+        imports=[str(plugin)],
+        pictures=0,
+        workers=1,
+        backend="serial",
+    )
+    assert main(["run", str(recipe)]) == 0
+    (row,) = json.loads((run_dir(tmp_path) / "results.json").read_text())
+    # A one-node plan is finished at once: the controller's plan finisher STOPs at step 1.
+    assert row["agent"] == "Stay + Learned (sigma2=3)" and row["steps"] == 1.0
+
+
+def test_navigate_runs_and_pictures_one_episode(vln_setup, tmp_path, capsys):
+    episode = load_split(vln_setup["data"], "val_unseen")[0].episode_id
+    out = tmp_path / "watch"
+    args = ["navigate", "--data", str(vln_setup["data"]), "--episode", str(episode)]
+    args += ["--planner", "shortest_path", "--controller", "expert", "--out", str(out)]
+    assert main(args + ["--maps-cache", vln_setup["maps"]]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["episode"] == episode and metrics["sr"] == 1.0
+    assert (out / "episode.png").is_file() and (out / "episode.mp4").stat().st_size > 0
+    assert str(episode) in json.loads((out / "predictions.json").read_text())
+
+
+def bad_run(vln_setup, tmp_path, capsys, agents, **extra) -> str:
+    recipe = write_recipe(vln_setup, tmp_path, agents, workers=1, backend="serial", **extra)
+    assert main(["run", str(recipe)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("topovln: error:")
+    return err
+
+
+def test_a_controller_file_given_as_the_planner(vln_setup, tmp_path, capsys):
+    agent = {"planner": {"name": "cmtp", "checkpoint": str(vln_setup["controller"])}}
+    err = bad_run(vln_setup, tmp_path, capsys, [agent])
+    assert "not a topovln planner checkpoint" in err
+
+
+def test_a_planner_file_given_as_the_controller(vln_setup, tmp_path, capsys):
+    agent = {
+        "planner": {"name": "shortest_path"},
+        "controller": {"name": "learned", "checkpoint": str(vln_setup["planner"])},
+    }
+    assert "not a topovln controller checkpoint" in bad_run(vln_setup, tmp_path, capsys, [agent])
+
+
+def _rewritten_planner(vln_setup, tmp_path, **changes) -> str:
+    import torch
+
+    state = torch.load(vln_setup["planner"], weights_only=True)
+    state.update(changes)
+    path = tmp_path / "changed.pt"
+    torch.save(state, path)
+    return str(path)
+
+
+def test_a_planner_trained_with_another_vocabulary(vln_setup, tmp_path, capsys):
+    ckpt = _rewritten_planner(vln_setup, tmp_path, vocab_digest="0123456789abcdef")
+    agent = {"planner": {"name": "cmtp", "checkpoint": ckpt}, "controller": {"name": "expert"}}
+    assert "another vocabulary" in bad_run(vln_setup, tmp_path, capsys, [agent])
+
+
+def test_a_map_kind_the_planner_was_not_trained_for(vln_setup, tmp_path, capsys):
+    ckpt = _rewritten_planner(vln_setup, tmp_path, map_kind="predefined")
+    agent = {"planner": {"name": "cmtp", "checkpoint": ckpt}, "controller": {"name": "expert"}}
+    assert "trained on 'predefined' maps, not on 'ag'" in bad_run(
+        vln_setup, tmp_path, capsys, [agent]
+    )
+
+
+def test_an_unknown_component_name(vln_setup, tmp_path, capsys):
+    agent = {"planner": {"name": "cmpt"}, "controller": {"name": "expert"}}
+    err = bad_run(vln_setup, tmp_path, capsys, [agent])
+    assert "unknown planner 'cmpt'" in err and "did you mean 'cmtp'" in err
+
+
+def test_an_episode_id_not_in_the_split(vln_setup, tmp_path, capsys):
+    agent = {"planner": {"name": "shortest_path"}, "controller": {"name": "expert"}}
+    err = bad_run(vln_setup, tmp_path, capsys, [agent], episode_ids=[987654])
+    assert "episode ids [987654] are not in split 'val_unseen'" in err
+
+
+def test_navigate_an_unknown_episode(vln_setup, tmp_path, capsys):
+    args = ["navigate", "--data", str(vln_setup["data"]), "--episode", "987654", "--planner"]
+    args += ["shortest_path", "--controller", "expert", "--out", str(tmp_path)]
+    assert main(args) == 2
+    assert "no episode with id 987654" in capsys.readouterr().err

@@ -1,0 +1,657 @@
+"""The integrated VLN evaluation (the paper's Table 3): planner + controller, instruction to STOP.
+
+Every agent (a registered planner and controller, see :mod:`topovln.policies.registry`) runs
+every episode of every (map kind, split) once through a ``ParallelEnv`` of ``VLNEnv`` workers
+(TorchRL's ``step_and_maybe_reset``), under VLN-CE's rules (STOP or 500 actions, sliding along
+walls). Metrics come from the agent's dense trajectory with VLN-CE's definitions (goal radius
+3 m, geodesic distances): SR, OS, NE, SPL, nDTW and SDTW (consecutive duplicate positions
+dropped; reference = the ``_gt.json.gz`` locations), plus the paper's PS (the plan's last node
+within 3 m of the goal) and CS (the agent stopped within 1 m of the plan's last node), steps,
+collisions and path length. Rates have Wilson 95% intervals, means percentile-bootstrap ones.
+
+The output folder receives ``results.json`` (one row per agent x map x split: ``planner``,
+``controller``, ``agent``, ``map``, ``split``, ``episodes``, ``oracle``, ``ps``, ``cs``, ``sr``,
+``os``, ``ne``, ``spl``, ``ndtw``, ``sdtw``, ``steps``, ``collisions``, ``path_length`` and
+``<metric>_ci``; rates are fractions), ``table.md`` (Table 3's layout; oracle rows marked as
+diagnostics), ``predictions/<agent>_<map>_<split>.json`` in VLN-CE's leaderboard format
+(``{episode_id: [{"position": [x, y, z], "heading": h, "stop": bool}, ...]}``, one entry per step
+from the start pose, positions in the episode files' y-up frame, heading the rotation about +y
+as in the episode files' quaternions, ``stop`` true only on the last entry of an episode ended
+by STOP) and ``images/`` / ``videos/`` of a few episodes per cell.
+
+Example:
+    >>> config = VLNEvalConfig(agents=(AgentEntry(PlannerSpec("shortest_path"),
+    ...                                           ControllerSpec("expert")),))
+    >>> result = evaluate_vln(config, dataset_config, Path("runs/vln"), seed=0)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import importlib.util
+import json
+import math
+import re
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase, ParallelEnv, SerialEnv
+
+from topovln import keys
+from topovln.data.config import DatasetConfig
+from topovln.data.episode import Episode
+from topovln.data.files import SPLITS, load_ground_truth, load_vocab
+from topovln.data.source import DatasetMaps
+from topovln.data.vlnce import world_to_vlnce
+from topovln.envs import NavEnvConfig
+from topovln.envs.vln import VLNEnv, VLNEnvConfig, episodes_of_worker
+from topovln.evaluate.metrics import (
+    DTW_THRESHOLD,
+    bootstrap_interval,
+    ndtw,
+    path_length,
+    spl,
+    wilson_interval,
+)
+from topovln.io import atomic_write_text
+from topovln.maps import MAP_KINDS
+from topovln.modules.features import build_extractor, map_features
+from topovln.policies.registry import (
+    AgentContext,
+    BuiltController,
+    BuiltPlanner,
+    ControllerSpec,
+    PlannerSpec,
+    build_controller_component,
+    build_planner_component,
+)
+from topovln.policies.vln import build_vln_policy
+from topovln.sim import PanoramaConfig, SimConfig
+from topovln.viz.vln import EpisodeView, episode_picture, episode_video
+from topovln.world import NavGrid
+
+CONTROLLER_RADIUS = 1.0  # CS: stopped within this geodesic distance of the plan's last node
+RATES = ("ps", "cs", "sr", "os")
+MEANS = ("ne", "spl", "ndtw", "sdtw", "steps", "collisions", "path_length")
+MAP_LABELS = {"ag": "AG", "predefined": "Predefined"}
+
+
+@dataclass(frozen=True)
+class AgentEntry:
+    """One evaluated agent: a planner and a controller."""
+
+    planner: PlannerSpec = field(default_factory=PlannerSpec)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
+
+
+@dataclass(frozen=True)
+class VLNEvalConfig:
+    """What vln_eval runs."""
+
+    dataset: str = "data/topovln-cpu"
+    """Dataset folder."""
+    maps_cache: str = "cache/maps"
+    """Map store of the dataset's maps (planner and controller read the same maps)."""
+    agents: tuple[AgentEntry, ...] = ()
+    """The agents, in table order."""
+    imports: tuple[str, ...] = ()
+    """Python modules (dotted names or ``.py`` files) imported first: where your own planners
+    and controllers register themselves (``topovln.policies.registry``)."""
+    kinds: tuple[str, ...] = ("ag", "predefined")
+    """Map kinds."""
+    splits: tuple[str, ...] = ("val_seen", "val_unseen")
+    """Splits."""
+    episodes: int = 0
+    """The first this many episodes of each split (0: all)."""
+    episode_ids: tuple[int, ...] = ()
+    """Only these episodes (empty: as ``episodes`` says)."""
+    max_steps: int = 500
+    """Actions before an episode is truncated (VLN-CE: 500)."""
+    sliding: bool = True
+    """A blocked FORWARD slides along the wall (VLN-CE; the controller is trained with it)."""
+    max_plan_nodes: int = 21
+    """Plan axis Kmax: planners decode at most Kmax - 1 steps, the controller carries Kmax."""
+    workers: int = 2
+    """VLNEnv workers (each runs its share of the episodes)."""
+    backend: Literal["parallel", "serial"] = "parallel"
+    """One process per worker (ParallelEnv) or all in this process (SerialEnv)."""
+    pictures: int = 2
+    """Episodes pictured per (agent, map, split)."""
+    videos: int = 1
+    """Agents whose first pictured episode of each (map, split) also gets a video (in order)."""
+    confidence: float = 0.95
+    """Confidence level of the intervals."""
+    bootstrap_resamples: int = 1000
+    """Bootstrap resamples of the non-rate intervals."""
+    threads: int = 0
+    """torch intra-op threads of the policy (0 keeps torch's default)."""
+
+    def __post_init__(self) -> None:
+        for name, values, allowed in (
+            ("kinds", self.kinds, MAP_KINDS),
+            ("splits", self.splits, SPLITS),
+        ):
+            if not values or any(v not in allowed for v in values):
+                raise ValueError(
+                    f"VLNEvalConfig.{name}={list(values)}: expected a non-empty list from "
+                    f"{list(allowed)}"
+                )
+        if self.backend not in ("parallel", "serial"):
+            raise ValueError(
+                f"VLNEvalConfig.backend={self.backend!r}: expected 'parallel' or 'serial'"
+            )
+        for name in ("max_steps", "workers", "max_plan_nodes", "bootstrap_resamples"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"VLNEvalConfig.{name}={getattr(self, name)}: must be >= 1")
+        for name in ("episodes", "pictures", "videos"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"VLNEvalConfig.{name}={getattr(self, name)}: must be >= 0")
+
+
+@dataclass
+class EpisodeRun:
+    """One finished episode: the dense trajectory and how it ended."""
+
+    episode_id: int
+    scene_id: str
+    positions: np.ndarray  # [T + 1, 2] world x, y: the start, then after each action
+    headings: np.ndarray  # [T + 1] world yaw
+    stopped: bool  # ended by STOP (else truncated at the step limit)
+    plan: list[int]  # the plan's node ids
+    collisions: int
+    rgb: list[np.ndarray] | None = None  # observation panoramas at positions[t], when recorded
+
+
+def rollout_episodes(
+    env: EnvBase,
+    policy: TensorDictModuleBase,
+    shares: Sequence[int],
+    record: int = 0,
+) -> list[EpisodeRun]:
+    """Each env ``b`` of ``env`` (batch [B]) runs its first ``shares[b]`` episodes under
+    ``policy`` (envs done early keep stepping; their extra episodes are dropped); the first
+    ``record`` episodes of each env keep their panoramas."""
+    n_envs = env.batch_size[0]
+    if len(shares) != n_envs:
+        raise ValueError(f"rollout_episodes: {len(shares)} shares for {n_envs} envs")
+    runs: list[EpisodeRun] = []
+    count = [0] * n_envs
+    live: list[dict[str, Any]] = [{} for _ in range(n_envs)]
+    td = env.reset()
+    for b in range(n_envs):
+        live[b] = _start_run(td[b], record > 0)
+    with torch.no_grad():
+        while any(c < s for c, s in zip(count, shares, strict=True)):
+            td = policy(td)
+            td, next_td = env.step_and_maybe_reset(td)
+            done = td["next", keys.DONE].reshape(n_envs)
+            for b in range(n_envs):
+                if count[b] >= shares[b]:
+                    continue
+                step = td[b]
+                run = live[b]
+                run["plan"] = step[keys.PLAN_NODES][: int(step[keys.PLAN_LENGTH])].tolist()
+                _append(run, step["next"])
+                if done[b]:
+                    runs.append(_finish(run, step))
+                    count[b] += 1
+                    live[b] = _start_run(next_td[b], count[b] < record)
+            td = next_td
+    return runs
+
+
+def _start_run(td, with_rgb: bool) -> dict[str, Any]:
+    run: dict[str, Any] = {"positions": [], "headings": [], "rgb": [] if with_rgb else None}
+    _append(run, td)
+    run["episode_id"] = int(td[keys.EPISODE_ID])
+    return run
+
+
+def _append(run: dict[str, Any], td) -> None:
+    run["positions"].append(td[keys.STATE_POSITION].double().numpy().copy())
+    run["headings"].append(float(td[keys.STATE_HEADING]))
+    if run["rgb"] is not None:
+        run["rgb"].append(td[keys.OBS_RGB].numpy().copy())
+
+
+def _finish(run: dict[str, Any], step) -> EpisodeRun:
+    nxt = step["next"]
+    return EpisodeRun(
+        episode_id=run["episode_id"],
+        scene_id="",
+        positions=np.stack(run["positions"]),
+        headings=np.asarray(run["headings"]),
+        stopped=bool(nxt[keys.TERMINATED]),
+        plan=run["plan"],
+        collisions=int(nxt[keys.metric("collisions")]),
+        rgb=run["rgb"],
+    )
+
+
+def goal_distances(
+    grid: NavGrid, points: np.ndarray, goal: np.ndarray, radius: float
+) -> np.ndarray:
+    """Geodesic distances from ``points`` [N, 2] to ``goal`` whose comparisons with ``radius``
+    are exact: the goal's distance field (8-connected, at most 8 % longer than the geodesic)
+    where it is clearly on one side, the exact geodesic near the radius."""
+    field_ = grid.distance_field(goal)
+    cells = grid.to_cell(points)
+    inside = (cells >= 0).all(1) & (cells < np.array(field_.shape)).all(1)
+    out = np.full(len(points), np.inf)
+    out[inside] = field_[cells[inside, 0], cells[inside, 1]]
+    unclear = ~((out < radius - 0.1) | (out > 1.08 * radius + 0.1))
+    for i in np.flatnonzero(unclear):
+        out[i] = grid.geodesic_distance(points[i], goal)
+    return out
+
+
+def dedup(points: np.ndarray) -> np.ndarray:
+    """Points with consecutive duplicates dropped (VLN-CE's nDTW query)."""
+    keep = np.ones(len(points), dtype=bool)
+    keep[1:] = np.any(np.abs(np.diff(points, axis=0)) > 1e-9, axis=1)
+    return points[keep]
+
+
+def episode_metrics(
+    run: EpisodeRun,
+    episode: Episode,
+    grid: NavGrid,
+    reference: np.ndarray,
+    plan_xy: np.ndarray,
+) -> dict[str, float]:
+    """VLN-CE metrics of one run plus PS / CS; ``reference`` is the ground-truth locations,
+    ``plan_xy`` the plan's node positions."""
+    goal = np.asarray(episode.goal_position, dtype=np.float64)
+    radius = episode.goal_radius
+    final = run.positions[-1]
+    ne = grid.geodesic_distance(final, goal)
+    success = run.stopped and ne < radius
+    taken = path_length(run.positions)
+    nd = ndtw(dedup(run.positions), reference, DTW_THRESHOLD)
+    oracle = bool((goal_distances(grid, dedup(run.positions), goal, radius) < radius).any())
+    last = plan_xy[-1]
+    return {
+        "ps": float(grid.geodesic_distance(last, goal) < radius),
+        "cs": float(run.stopped and grid.geodesic_distance(final, last) < CONTROLLER_RADIUS),
+        "sr": float(success),
+        "os": float(oracle or success),
+        "ne": ne,
+        "spl": spl(success, max(episode.geodesic_distance, 1e-6), taken),
+        "ndtw": nd,
+        "sdtw": float(success) * nd,
+        "steps": float(len(run.positions) - 1),
+        "collisions": float(run.collisions),
+        "path_length": taken,
+    }
+
+
+def summarize_rows(
+    metrics: Sequence[Mapping[str, float]],
+    rng: np.random.Generator,
+    confidence: float,
+    resamples: int,
+) -> dict[str, Any]:
+    """Means with ``<name>_ci`` intervals: Wilson for ``RATES``, bootstrap for ``MEANS``."""
+    out: dict[str, Any] = {"episodes": len(metrics)}
+    for name in (*RATES, *MEANS):
+        values = np.array([m[name] for m in metrics], dtype=np.float64)
+        out[name] = float(values.mean())
+        if name in RATES:
+            out[f"{name}_ci"] = list(wilson_interval(int(values.sum()), len(values), confidence))
+        else:
+            out[f"{name}_ci"] = list(bootstrap_interval(values, rng, confidence, resamples))
+    return out
+
+
+def leaderboard_entries(run: EpisodeRun) -> list[dict[str, Any]]:
+    """The run in VLN-CE's r2r leaderboard format (see the module docstring)."""
+    n = len(run.positions)
+    return [
+        {
+            "position": world_to_vlnce(p),
+            "heading": math.remainder(float(h) - math.pi / 2, 2 * math.pi),
+            "stop": bool(run.stopped and i == n - 1),
+        }
+        for i, (p, h) in enumerate(zip(run.positions, run.headings, strict=True))
+    ]
+
+
+def slug(text: str) -> str:
+    """A file-name-safe version of a label."""
+    return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower()
+
+
+@dataclass
+class Agent:
+    """A built agent: its components and the label of its rows."""
+
+    planner: BuiltPlanner
+    controller: BuiltController
+
+    @property
+    def label(self) -> str:
+        return f"{self.planner.label} + {self.controller.label}"
+
+    @property
+    def oracle(self) -> bool:
+        return self.planner.oracle or self.controller.oracle
+
+
+def build_agent(entry: AgentEntry, context: AgentContext) -> Agent:
+    return Agent(
+        build_planner_component(entry.planner, context),
+        build_controller_component(entry.controller, context),
+    )
+
+
+@dataclass(frozen=True)
+class EnvNeeds:
+    """What an agent needs from the env; None where any value serves (oracles)."""
+
+    pano_size: tuple[int, int] | None
+    depth_scale: float | None
+    feature_digest: str | None
+    feature_dir: str | None
+    max_instr_len: int | None
+
+    @classmethod
+    def of(cls, agent: Agent) -> EnvNeeds:
+        fcfg = agent.planner.feature_config
+        return cls(
+            agent.controller.pano_size,
+            agent.controller.depth_scale,
+            agent.planner.feature_digest,
+            fcfg.cache_dir if fcfg is not None else None,
+            agent.planner.max_instr_len,
+        )
+
+    def filled(self, others: Sequence[EnvNeeds]) -> EnvNeeds:
+        """Fields left open take the first other agent's value, so oracle agents share the
+        learned agents' env (one env per distinct value set, not per agent)."""
+        values = {}
+        for name in self.__dataclass_fields__:
+            mine = getattr(self, name)
+            values[name] = (
+                mine
+                if mine is not None
+                else next((getattr(o, name) for o in others if getattr(o, name) is not None), None)
+            )
+        return EnvNeeds(**values)
+
+
+def env_config(
+    config: VLNEvalConfig, needs: EnvNeeds, kind: str, split: str, episode_ids
+) -> VLNEnvConfig:
+    """The VLNEnv of ``needs`` (defaults: the cpu controller's 32 x 96 panoramas, depth / 15 m,
+    no node features, 128 tokens)."""
+    h, w = needs.pano_size or (32, 96)
+    nav = NavEnvConfig(
+        sim=SimConfig(pano=PanoramaConfig(height=h, width=w), sliding=config.sliding),
+        max_steps=config.max_steps,
+    )
+    return VLNEnvConfig(
+        nav=nav,
+        dataset=config.dataset,
+        maps_cache=config.maps_cache,
+        split=split,
+        map_kind=kind,
+        episode_ids=tuple(episode_ids),
+        max_plan_nodes=config.max_plan_nodes,
+        max_instr_len=needs.max_instr_len or 128,
+        depth_scale=needs.depth_scale or 15.0,
+        feature_digest=needs.feature_digest,
+        feature_dir=needs.feature_dir or "cache/node_feat",
+    )
+
+
+def make_env(
+    config: VLNEnvConfig, dataset: DatasetConfig, workers: int, backend: str
+) -> SerialEnv | ParallelEnv:
+    makers = [
+        functools.partial(VLNEnv, config, dataset, worker=w, workers=workers)
+        for w in range(workers)
+    ]
+    return (ParallelEnv if backend == "parallel" else SerialEnv)(workers, makers)
+
+
+def ensure_node_features(source: DatasetMaps, agent: Agent, kinds: Sequence[str], scenes) -> None:
+    """Compute (or find cached) the node features the agent's planner reads."""
+    fcfg = agent.planner.feature_config
+    if fcfg is None:
+        return
+    extractor = build_extractor(fcfg)
+    if extractor.digest != agent.planner.feature_digest:
+        raise ValueError(
+            f"planner {agent.planner.label}: node features changed since training (checkpoint "
+            f"{agent.planner.feature_digest}, configured extractor {extractor.digest})"
+        )
+    for scene in scenes:
+        for kind in kinds:
+            map_features(
+                source.maps(scene)[kind], source.map_file(scene, kind), extractor, fcfg.cache_dir
+            )
+
+
+@dataclass
+class VLNEvalResult:
+    rows: list[dict[str, Any]]
+    runs: dict[tuple[str, str, str], list[EpisodeRun]]
+
+
+def evaluate_vln(
+    config: VLNEvalConfig,
+    source: DatasetMaps,
+    out_dir: Path,
+    seed: int,
+    log_image: Callable[[str, np.ndarray], None] | None = None,
+    log_video: Callable[[str, np.ndarray], None] | None = None,
+) -> VLNEvalResult:
+    """Run every agent on every (map kind, split); write the files of the module docstring.
+    ``log_image`` / ``log_video`` receive the pictures (RGB) and videos (RGB frames)."""
+    if not config.agents:
+        raise ValueError("VLNEvalConfig.agents is empty: list the planner + controller pairs")
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    for module in config.imports:
+        import_components(module)
+    out_dir = Path(out_dir)
+    vocab = load_vocab(config.dataset)
+    rng = np.random.default_rng(seed)
+    rows: list[dict[str, Any]] = []
+    runs_out: dict[tuple[str, str, str], list[EpisodeRun]] = {}
+    for kind in config.kinds:
+        context = AgentContext(kind, config.max_plan_nodes, len(vocab.words), vocab.digest)
+        agents = [build_agent(entry, context) for entry in config.agents]
+        labels = [a.label for a in agents]
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"vln_eval: agents repeat: {labels} (give planner/controller labels)")
+        for split in config.splits:
+            episodes = {ep.episode_id: ep for ep in _selected(source, split, config)}
+            gt = load_ground_truth(config.dataset, split)
+            runs = _run_agents(config, source, agents, kind, split, episodes)
+            for index, (agent, agent_runs) in enumerate(zip(agents, runs, strict=True)):
+                for r in agent_runs:
+                    r.scene_id = episodes[r.episode_id].scene_id
+                runs_out[(agent.label, kind, split)] = agent_runs
+                metrics = [
+                    episode_metrics(
+                        r,
+                        episodes[r.episode_id],
+                        source.grid(r.scene_id),
+                        np.asarray(gt[r.episode_id].locations, dtype=np.float64),
+                        source.maps(r.scene_id)[kind].positions[r.plan],
+                    )
+                    for r in agent_runs
+                ]
+                rows.append(
+                    {
+                        "agent": agent.label,
+                        "planner": agent.planner.label,
+                        "controller": agent.controller.label,
+                        "map": kind,
+                        "split": split,
+                        "oracle": agent.oracle,
+                        "skipped": len(episodes) - len(agent_runs),
+                        **summarize_rows(
+                            metrics, rng, config.confidence, config.bootstrap_resamples
+                        ),
+                    }
+                )
+                name = f"{slug(agent.label)}_{kind}_{split}"
+                entries = {str(r.episode_id): leaderboard_entries(r) for r in agent_runs}
+                atomic_write_text(
+                    out_dir / "predictions" / f"{name}.json", json.dumps(entries) + "\n"
+                )
+                media = (source, kind, split, agent, agent_runs, episodes, config, index)
+                _media(*media, log_image, log_video)
+    atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
+    atomic_write_text(out_dir / "table.md", results_table(rows, config.splits))
+    return VLNEvalResult(rows, runs_out)
+
+
+def _run_agents(
+    config: VLNEvalConfig,
+    source: DatasetMaps,
+    agents: list[Agent],
+    kind: str,
+    split: str,
+    episodes: Mapping[int, Episode],
+) -> list[list[EpisodeRun]]:
+    """Each agent's runs (by episode id) of ``episodes``; agents whose needs agree share one
+    batched env, restarted between them."""
+    scenes = sorted({ep.scene_id for ep in episodes.values()})
+    needs = [EnvNeeds.of(a) for a in agents]
+    groups: dict[EnvNeeds, list[int]] = {}
+    for i, n in enumerate(needs):
+        groups.setdefault(n.filled(needs), []).append(i)
+    out: list[list[EpisodeRun]] = [[] for _ in agents]
+    workers = min(config.workers, len(episodes))
+    record = math.ceil(config.pictures / workers) if config.pictures else 0
+    for group_needs, members in groups.items():
+        for i in members:
+            ensure_node_features(source, agents[i], [kind], scenes)
+        env_cfg = env_config(config, group_needs, kind, split, tuple(episodes))
+        env = make_env(env_cfg, source.config, workers, config.backend)
+        try:
+            n = _call(env, "num_episodes")[0]
+            shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
+            for i in members:
+                _call(env, "restart_episodes")
+                policy = build_vln_policy(agents[i].planner.module, agents[i].controller.module)
+                runs = rollout_episodes(env, policy, shares, record)
+                out[i] = sorted(runs, key=lambda r: r.episode_id)
+        finally:
+            env.close()
+    return out
+
+
+def _call(env: SerialEnv | ParallelEnv, method: str) -> list[Any]:
+    """Call a method of every VLNEnv worker (ParallelEnv dispatches to its processes)."""
+    if env.is_closed:
+        env.start()
+    if isinstance(env, ParallelEnv):
+        return list(getattr(env, method)())
+    return [getattr(e, method)() for e in env._envs]
+
+
+def import_components(module: str) -> None:
+    """Import a module (dotted name, or a ``.py`` file) so its components register."""
+    if module.endswith(".py"):
+        path = Path(module)
+        if not path.is_file():
+            raise FileNotFoundError(f"vln_eval imports: {path} does not exist")
+        spec = importlib.util.spec_from_file_location(f"topovln_user_{path.stem}", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = mod  # spawned env workers never need it: policies run here
+        spec.loader.exec_module(mod)
+    else:
+        importlib.import_module(module)
+
+
+def _selected(source: DatasetMaps, split: str, config: VLNEvalConfig) -> list[Episode]:
+    episodes = source.episodes(split)
+    if config.episode_ids:
+        wanted = set(config.episode_ids)
+        missing = sorted(wanted - {ep.episode_id for ep in episodes})
+        if missing:
+            raise ValueError(
+                f"vln_eval: episode ids {missing} are not in split {split!r} of {config.dataset}"
+            )
+        episodes = [ep for ep in episodes if ep.episode_id in wanted]
+    return episodes[: config.episodes] if config.episodes else episodes
+
+
+def _media(source, kind, split, agent, runs, eps, config, index, log_image, log_video) -> None:
+    if not config.pictures or log_image is None:
+        return
+    recorded = [r for r in runs if r.rgb is not None][: config.pictures]
+    for i, r in enumerate(recorded):
+        ep = eps[r.episode_id]
+        view = EpisodeView(
+            title=(
+                f"{agent.label} | {MAP_LABELS[kind]} {split} | episode {r.episode_id} | "
+                f"{'STOP' if r.stopped else 'step limit'} after {len(r.positions) - 1} steps"
+            ),
+            instruction=ep.instruction_text,
+            plan_nodes=r.plan,
+            trajectory=r.positions,
+            reference=ep.reference_xy,
+            goal=ep.goal_position,
+            goal_radius=ep.goal_radius,
+        )
+        house, topo = source.house(r.scene_id), source.maps(r.scene_id)[kind]
+        name = f"vln/{slug(agent.label)}/{kind}_{split}_{r.episode_id}"
+        log_image(name, episode_picture(house, topo, view)[..., ::-1].copy())
+        if i == 0 and index < config.videos and log_video is not None:
+            log_video(name, episode_video(house, topo, view, r.rgb))
+
+
+def _fmt(row: dict[str, Any] | None, name: str) -> str:
+    if row is None:
+        return "-"
+    value = row[name]
+    return f"{value:.2f}" if name == "ne" else f"{100 * value:.1f}"
+
+
+def results_table(rows: list[dict[str, Any]], splits: Sequence[str]) -> str:
+    """Markdown in Table 3's layout: per map kind, a row per agent with PS, CS, SR, OS, NE and
+    SPL for each split; SR with its 95% interval; oracle rows marked as diagnostics."""
+    names = ("ps", "cs", "sr", "os", "ne", "spl")
+    heads = {"ps": "PS", "cs": "CS", "sr": "SR", "os": "OS", "ne": "NE m", "spl": "SPL"}
+    index = {(r["agent"], r["map"], r["split"]): r for r in rows}
+    agents = list(dict.fromkeys(r["agent"] for r in rows))
+    oracle = {r["agent"]: r["oracle"] for r in rows}
+    lines = [
+        "| Map | Agent | " + " | ".join(f"{s} {heads[n]}" for s in splits for n in names) + " |",
+        "|" + "---|" * (2 + len(splits) * len(names)),
+    ]
+    for kind in dict.fromkeys(r["map"] for r in rows):
+        for agent in agents:
+            cells = []
+            for split in splits:
+                r = index.get((agent, kind, split))
+                for n in names:
+                    cell = _fmt(r, n)
+                    if n == "sr" and r is not None:
+                        lo, hi = r["sr_ci"]
+                        cell += f" [{100 * lo:.0f}, {100 * hi:.0f}]"
+                    cells.append(cell)
+            label = f"{agent} (diagnostic)" if oracle[agent] else agent
+            lines.append(f"| {MAP_LABELS[kind]} | {label} | " + " | ".join(cells) + " |")
+    counts = sorted({(r["map"], r["split"], r["episodes"]) for r in rows})
+    lines += [
+        "",
+        "Rates in %, NE in metres; SR with its Wilson 95% interval. PS: the plan's last node "
+        "within 3 m of the goal; CS: stopped within 1 m of the plan's last node. Diagnostic "
+        "rows use privileged information (ground-truth plan or expert controller). Episodes: "
+        + ", ".join(f"{MAP_LABELS[k]} {s}: {n}" for k, s, n in counts)
+        + ".",
+    ]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,136 @@
+"""Planner checkpoints (written by ``planner_train``) and plan prediction, beside the model so
+evaluation and agents load planners without importing the training code.
+
+Example:
+    >>> model, pcfg, fcfg, meta = load_planner("models/planner/cmtp.pt")  # doctest: +SKIP
+    >>> plans = predict_plans(model, data, batch_size=32)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Mapping
+from dataclasses import asdict, fields, replace
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+
+from topovln.io import atomic_path
+from topovln.modules.features import FeatureConfig
+from topovln.modules.planner.baseline_gnn import GNNPlanner
+from topovln.modules.planner.batch import PlannerInputs
+from topovln.modules.planner.cmtp import CMTP
+from topovln.modules.planner.config import PlannerConfig
+from topovln.modules.planner.factory import build_planner
+
+CHECKPOINT_FORMAT = 1
+
+
+class Batches(Protocol):
+    """Anything that yields (rows, padded planner batch) pairs, like ``PlannerData``."""
+
+    def __len__(self) -> int: ...
+
+    def batches(self, batch_size: int) -> Iterator[tuple[np.ndarray, TensorDictBase]]: ...
+
+
+def stop_aware(variant: str) -> bool:
+    """Whether the variant decides when to stop (cmtp_ns runs max_steps and has no SR / NE)."""
+    return variant != "cmtp_ns"
+
+
+@torch.no_grad()
+def predict_plans(
+    model: CMTP | GNNPlanner, data: Batches, batch_size: int, max_steps: int | None = None
+) -> list[np.ndarray]:
+    """The model's plan (node ids, start first) for every sample, in sample order."""
+    was_training = model.training
+    model.eval()
+    plans: list[np.ndarray] = [np.zeros(0, np.int64)] * len(data)
+    for rows, batch in data.batches(batch_size):
+        nodes, length = model.plan(PlannerInputs.from_tensordict(batch), max_steps)
+        for r, p, n in zip(rows, nodes.numpy(), length.numpy(), strict=True):
+            plans[int(r)] = p[:n].copy()
+    model.train(was_training)
+    return plans
+
+
+def planner_state(
+    model: CMTP | GNNPlanner,
+    features: FeatureConfig,
+    feature_digest: str,
+    map_kind: str,
+    vocab_digest: str,
+    **extra: Any,
+) -> dict[str, Any]:
+    """What a planner checkpoint holds for :func:`load_planner` (``extra`` adds training state:
+    epoch, history, optimiser, ...; ``epoch`` and ``history`` default to 0 and [])."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "planner_config": asdict(model.config),
+        "features": asdict(features),
+        "feature_digest": feature_digest,
+        "map_kind": map_kind,
+        "vocab_digest": vocab_digest,
+        "model": model.state_dict(),
+        "epoch": 0,
+        "history": [],
+        **extra,
+    }
+
+
+def save_planner_checkpoint(path: str | os.PathLike[str], state: dict[str, Any]) -> Path:
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+    return path
+
+
+def read_planner_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A planner checkpoint's contents; a missing or foreign file raises naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such planner checkpoint")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated or foreign file
+        raise ValueError(f"{path}: not a topovln planner checkpoint ({e})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a topovln planner checkpoint (format {CHECKPOINT_FORMAT})")
+    return state
+
+
+def _tuples(cls: type, data: dict[str, Any]) -> Any:
+    """A frozen config dataclass from its asdict() form (lists back to tuples)."""
+    names = {f.name for f in fields(cls)}
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
+
+
+DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps")
+
+
+def load_planner(
+    path: str | os.PathLike[str], decoding: Mapping[str, Any] | None = None
+) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
+    """(model in eval mode, its planner config, its feature config, checkpoint metadata:
+    "feature_digest", "map_kind", "epoch", "history", "vocab_digest" (None in older files)).
+
+    `decoding` overrides how plans are decoded without touching the weights: any of
+    DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask)."""
+    state = read_planner_checkpoint(path)
+    pcfg = _tuples(PlannerConfig, state["planner_config"])
+    unknown = sorted(set(decoding or {}) - set(DECODING_FIELDS))
+    if unknown:
+        raise ValueError(
+            f"load_planner({path}): {unknown} are no decoding fields {DECODING_FIELDS}"
+        )
+    pcfg = replace(pcfg, **(decoding or {}))
+    fcfg = _tuples(FeatureConfig, state["features"])
+    model = build_planner(pcfg)
+    model.load_state_dict(state["model"])
+    meta = {k: state[k] for k in ("feature_digest", "map_kind", "epoch", "history")}
+    meta["vocab_digest"] = state.get("vocab_digest")  # absent in checkpoints before Dec 2026
+    return model.eval(), pcfg, fcfg, meta

@@ -1,0 +1,259 @@
+"""Planners and controllers by name: what a recipe's ``planner:`` / ``controller:`` sections pick.
+
+A planner builder turns a ``PlannerSpec`` into a ``BuiltPlanner``: a tensordict module that
+writes ``("plan", "nodes")`` / ``("plan", "length")`` from keys the ``VLNEnv`` provides (the
+learned planners read the map and the instruction, the ``shortest_path`` oracle the privileged
+ground-truth node path). A controller builder turns a ``ControllerSpec`` into a
+``BuiltController``: a module reading the observation and the plan and writing ``"action"``.
+Oracles (components that read privileged keys) are marked, and every table marks their rows as
+diagnostics. A new component is one registered function:
+
+Example:
+    >>> @register_planner("stay")
+    ... def stay(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
+    ...     return BuiltPlanner(TensorDictModule(StayAtStart(), [PLAN_START], [PLAN_NODES,
+    ...                         PLAN_LENGTH]), label="Stay")
+    >>> built = build_planner_component(PlannerSpec(name="stay"), context)
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Generic, TypeVar
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from torch import nn
+
+from topovln import keys
+from topovln.envs.vln import ACTION_EXPERT
+from topovln.modules.controller.checkpoint import load_controller
+from topovln.modules.features import FeatureConfig
+from topovln.modules.planner import VARIANTS, PlannerModule
+from topovln.modules.planner.checkpoint import load_planner
+from topovln.policies.controller import build_controller_policy
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A recipe's choice of planner."""
+
+    name: str = "cmtp"
+    """Registered planner: cmtp, cmtp_bce, cmtp_r, cmtp_ns, gnn (learned, from ``checkpoint``)
+    or shortest_path (oracle: the episode's ground-truth node path)."""
+    checkpoint: str | None = None
+    """Planner checkpoint (``planner_train``'s export) for the learned planners."""
+    label: str | None = None
+    """Row label in tables; null takes the registered planner's."""
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A recipe's choice of controller."""
+
+    name: str = "learned"
+    """Registered controller: learned (C_high from ``checkpoint``, Algorithm 1) or expert
+    (oracle: the plan expert follows the plan)."""
+    checkpoint: str | None = None
+    """Controller file of a DAgger run (``<run>/controller.pt``) for the learned controller."""
+    sigma2: float | None = 3.0
+    """Stubbornness bias variance; null is unbiased (learned controller)."""
+    label: str | None = None
+    """Row label in tables; null takes the registered controller's."""
+
+    def __post_init__(self) -> None:
+        if self.sigma2 is not None and not self.sigma2 > 0:
+            raise ValueError(f"ControllerSpec.sigma2={self.sigma2!r}: must be > 0 or null")
+
+
+@dataclass(frozen=True)
+class AgentContext:
+    """What the components are built for: the env's map kind and plan axis, the dataset's
+    vocabulary."""
+
+    map_kind: str
+    max_plan_nodes: int
+    vocab_size: int
+    vocab_digest: str
+
+
+@dataclass
+class BuiltPlanner:
+    """A planner stage and what it needs from the env."""
+
+    module: TensorDictModuleBase
+    label: str
+    oracle: bool = False
+    feature_config: FeatureConfig | None = None
+    """Extractor of the node features the planner reads (None: it reads none)."""
+    feature_digest: str | None = None
+    max_instr_len: int | None = None
+    """Longest instruction the planner was built for (None: any)."""
+
+
+@dataclass
+class BuiltController:
+    """A controller stage and what it needs from the env."""
+
+    module: TensorDictModuleBase
+    label: str
+    oracle: bool = False
+    pano_size: tuple[int, int] | None = None
+    """(H, W) of the observation panoramas it reads (None: any)."""
+    depth_scale: float | None = None
+    """Depth normalisation of the plan panoramas it reads (None: any)."""
+
+
+SpecT = TypeVar("SpecT")
+BuiltT = TypeVar("BuiltT")
+
+
+class Registry(Generic[SpecT, BuiltT]):
+    """Builders by name; ``register(name)`` decorates a ``(spec, context) -> built`` function."""
+
+    def __init__(self, kind: str):
+        self.kind = kind
+        self.builders: dict[str, Callable[[SpecT, AgentContext], BuiltT]] = {}
+
+    def register(self, name: str) -> Callable:
+        def decorate(fn: Callable[[SpecT, AgentContext], BuiltT]) -> Callable:
+            if name in self.builders:
+                raise ValueError(f"{self.kind} {name!r} is registered twice")
+            self.builders[name] = fn
+            return fn
+
+        return decorate
+
+    def build(self, spec: SpecT, context: AgentContext) -> BuiltT:
+        name = spec.name  # type: ignore[attr-defined]
+        if name not in self.builders:
+            close = difflib.get_close_matches(name, list(self.builders), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ValueError(
+                f"unknown {self.kind} {name!r}: registered are {sorted(self.builders)}{hint}"
+            )
+        built = self.builders[name](spec, context)
+        label = spec.label  # type: ignore[attr-defined]
+        return replace(built, label=label) if label else built
+
+
+PLANNERS: Registry[PlannerSpec, BuiltPlanner] = Registry("planner")
+CONTROLLERS: Registry[ControllerSpec, BuiltController] = Registry("controller")
+
+
+def register_planner(name: str) -> Callable:
+    """Register a planner builder under ``name`` (the recipe's ``planner.name``)."""
+    return PLANNERS.register(name)
+
+
+def register_controller(name: str) -> Callable:
+    """Register a controller builder under ``name`` (the recipe's ``controller.name``)."""
+    return CONTROLLERS.register(name)
+
+
+def build_planner_component(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
+    return PLANNERS.build(spec, context)
+
+
+def build_controller_component(spec: ControllerSpec, context: AgentContext) -> BuiltController:
+    return CONTROLLERS.build(spec, context)
+
+
+# --- the built-in planners -----------------------------------------------------------------
+
+PLANNER_LABELS = {
+    "cmtp": "CMTP",
+    "cmtp_bce": "CMTP-BCE",
+    "cmtp_r": "CMTP-R",
+    "cmtp_ns": "CMTP-NS",
+    "gnn": "GNN",
+}
+
+
+def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
+    if not spec.checkpoint:
+        raise ValueError(f"planner {spec.name!r} needs a checkpoint (planner.checkpoint)")
+    model, pcfg, fcfg, meta = load_planner(
+        spec.checkpoint, {"max_steps": context.max_plan_nodes - 1}
+    )
+    where = f"planner checkpoint {spec.checkpoint}"
+    if pcfg.variant != spec.name:
+        raise ValueError(
+            f"{where} holds a {pcfg.variant!r} planner, not {spec.name!r}: set planner.name to "
+            f"{pcfg.variant!r} or give a {spec.name} checkpoint"
+        )
+    trained = meta["map_kind"]
+    if trained not in ("both", context.map_kind):
+        raise ValueError(
+            f"{where} was trained on {trained!r} maps, not on {context.map_kind!r} maps"
+        )
+    digest = meta.get("vocab_digest")
+    if pcfg.vocab_size != context.vocab_size or (digest and digest != context.vocab_digest):
+        raise ValueError(
+            f"{where} was trained with another vocabulary ({pcfg.vocab_size} words"
+            f"{', digest ' + digest if digest else ''}) than the dataset's ({context.vocab_size} "
+            f"words, digest {context.vocab_digest})"
+        )
+    return BuiltPlanner(
+        PlannerModule(model, pcfg),
+        PLANNER_LABELS[spec.name],
+        feature_config=fcfg,
+        feature_digest=meta["feature_digest"],
+        max_instr_len=pcfg.max_instr_len,
+    )
+
+
+for _variant in VARIANTS:
+    register_planner(_variant)(_checkpoint_planner)
+
+
+class GroundTruthPlan(nn.Module):
+    """``forward(gt_nodes [..., K]) -> (nodes [..., K], length [...])``: the episode's
+    ground-truth node path as the plan (privileged: an oracle)."""
+
+    def forward(self, gt_nodes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return gt_nodes, (gt_nodes >= 0).sum(-1)
+
+
+@register_planner("shortest_path")
+def _shortest_path(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
+    module = TensorDictModule(
+        GroundTruthPlan(),
+        in_keys=[keys.TASK_GT_NODES],
+        out_keys=[keys.PLAN_NODES, keys.PLAN_LENGTH],
+    )
+    return BuiltPlanner(module, "Shortest path", oracle=True)
+
+
+# --- the built-in controllers --------------------------------------------------------------
+
+
+@register_controller("learned")
+def _learned(spec: ControllerSpec, context: AgentContext) -> BuiltController:
+    if not spec.checkpoint:
+        raise ValueError("controller 'learned' needs a checkpoint (controller.checkpoint)")
+    config, c_high = load_controller(spec.checkpoint)
+    config = replace(config, sigma2=spec.sigma2)
+    bias = "unbiased" if spec.sigma2 is None else f"sigma2={spec.sigma2:g}"
+    return BuiltController(
+        build_controller_policy(config, c_high),
+        f"Learned ({bias})",
+        pano_size=(config.pano_height, config.pano_width),
+        depth_scale=config.depth_scale,
+    )
+
+
+class ExpertActions(nn.Module):
+    """``forward(length [..., 1]) -> action [...]``: ``ACTION_EXPERT`` everywhere, which
+    ``VLNEnv`` executes as the plan expert's action."""
+
+    def forward(self, length: torch.Tensor) -> torch.Tensor:
+        return torch.full(length.shape[:-1], ACTION_EXPERT, dtype=torch.int64)
+
+
+@register_controller("expert")
+def _expert(spec: ControllerSpec, context: AgentContext) -> BuiltController:
+    module = TensorDictModule(ExpertActions(), in_keys=[keys.PLAN_LENGTH], out_keys=[keys.ACTION])
+    return BuiltController(module, "Expert", oracle=True)
