@@ -216,3 +216,19 @@ def test_stop_far_from_the_goal_fails_and_counts_metrics(env, plan_config):
     assert out[metric_key("success")].item() == float(not far)
     with pytest.raises(ValueError, match="task_probs"):
         PlanFollowConfig(task_probs=(0.5, 0.5, 0.5))
+
+
+@pytest.mark.parametrize("preset", ["cpu", "paper"])
+def test_the_controller_reads_the_planner_maps(preset):
+    """One map store: the DAgger preset's plan-following envs read the dataset's maps (same
+    folder, same cache key inputs) and resize their node panoramas on load."""
+    from topovln.data.config import DatasetConfig
+    from topovln.train.controller import DaggerConfig
+
+    data = DatasetConfig.preset(preset).map_store()
+    ctrl = DaggerConfig.preset(preset).env.map_store()
+    assert (data.root, data.config, data._signature()) == (
+        ctrl.root,
+        ctrl.config,
+        ctrl._signature(),
+    )

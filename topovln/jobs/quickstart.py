@@ -3,7 +3,7 @@
 Stages: generate a few houses and render their pictures; random-walk rollouts through a TorchRL
 ``Collector`` over ``ParallelEnv`` (throughput logged); then every recipe listed in ``stages``
 (maps, dataset, training, evaluation, ...) runs in order inside this run, each with its own
-overrides, logging under its own prefix.
+overrides, logging under its own prefix. A ``vln_eval`` stage's SR and SPL are printed.
 """
 
 from __future__ import annotations
@@ -114,4 +114,15 @@ def run_quickstart(recipe: Recipe[QuickstartConfig], run: Run) -> dict:
             result = get_job(sub.job).run(sub, stage_run)
             stage_run.summary(result)
         summary.update({f"{sub.name}_{k}": v for k, v in result.items()})
+        if sub.job == "vln_eval":
+            print_success(result)
     return summary
+
+
+def print_success(result: dict) -> None:
+    """One line per evaluated (agent, map, split): its SR and SPL."""
+    for key, sr in result.items():
+        if key.endswith("/sr"):
+            cell = key[: -len("/sr")]
+            spl = result[f"{cell}/spl"]
+            print(f"quickstart: {cell.replace('/', ' | ')}: SR {100 * sr:.1f}%, SPL {100 * spl:.1f}%")
