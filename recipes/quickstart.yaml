@@ -1,9 +1,11 @@
 # The whole topovln pipeline at laptop scale on the built-in benchmark (procedural houses):
 # houses and pictures, random-walk rollouts through a TorchRL collector, then a small dataset
 # (2 train houses, 1 unseen house, 24 val_unseen episodes), a CMTP planner, a C_high trained by
-# DAgger, and vln_eval of CMTP + the controller on the unseen episodes, with pictures and a video.
-# It ends by printing SR and SPL. Numbers at this scale are a smoke test, not results (see the
-# README's results section for the cpu presets).
+# DAgger, and vln_eval of CMTP + the controller on the unseen episodes, with pictures and a video,
+# beside the oracle agent (ground-truth plan + expert controller, which must succeed: it checks
+# the env, the maps and the metrics). It ends by printing SR and SPL. The learned agent's numbers
+# at this scale (1,500 controller samples, 4 planner epochs) are a smoke test, not results (see
+# the README's results section for the cpu presets).
 #   bash scripts/quickstart.sh            # set-up from nothing, then this recipe
 #   topovln run recipes/quickstart.yaml tracking.backends=[csv]
 job: quickstart
@@ -52,6 +54,6 @@ stages:
   - recipe: recipes/vln_eval.yaml
     overrides:
       - dataset=data/quickstart
-      - "agents=[{planner: {name: cmtp, checkpoint: models/quickstart/cmtp.pt}, controller: {name: learned, checkpoint: models/quickstart/controller.pt}}]"
+      - "agents=[{planner: {name: cmtp, checkpoint: models/quickstart/cmtp.pt}, controller: {name: learned, checkpoint: models/quickstart/controller.pt}}, {planner: {name: shortest_path}, controller: {name: expert}}]"
       - kinds=[ag]
       - splits=[val_unseen]

@@ -13,14 +13,8 @@ from topovln import keys
 from topovln.jobs.planner import open_dataset
 from topovln.modules.features import build_extractor
 from topovln.modules.planner import PLAN_START, PLAN_TARGET, PlannerConfig
-from topovln.train.planner import (
-    PlannerTrainConfig,
-    load_planner,
-    plan_outcomes,
-    read_planner_checkpoint,
-    train_planner,
-    warmup_linear,
-)
+from topovln.modules.planner.checkpoint import load_planner, read_planner_checkpoint
+from topovln.train.planner import PlannerTrainConfig, plan_outcomes, train_planner, warmup_linear
 from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
 
 

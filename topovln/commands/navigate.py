@@ -43,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     from topovln.data.files import find_episode
     from topovln.evaluate.vln import AgentEntry, VLNEvalConfig, evaluate_vln
+    from topovln.io import atomic_write_text
     from topovln.jobs.planner import open_dataset
     from topovln.modules.planner.checkpoint import read_planner_checkpoint
     from topovln.policies.registry import CONTROLLERS, PLANNERS, ControllerSpec, PlannerSpec
@@ -89,6 +90,6 @@ def run(args: argparse.Namespace) -> int:
     (out / "predictions").rmdir()
     metrics = {k: row[k] for k in ("ps", "cs", "sr", "os", "ne", "spl", "ndtw", "sdtw", "steps")}
     metrics.update(episode=args.episode, split=split, map=args.map, agent=row["agent"])
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=1) + "\n")
     print(json.dumps(metrics))
     return 0

@@ -124,5 +124,5 @@ def print_success(result: dict) -> None:
     for key, sr in result.items():
         if key.endswith("/sr"):
             cell = key[: -len("/sr")]
-            spl = result[f"{cell}/spl"]
-            print(f"quickstart: {cell.replace('/', ' | ')}: SR {100 * sr:.1f}%, SPL {100 * spl:.1f}%")
+            spl = 100 * result[f"{cell}/spl"]
+            print(f"quickstart: {cell.replace('/', ' | ')}: SR {100 * sr:.1f}%, SPL {spl:.1f}%")

@@ -99,7 +99,10 @@ def read_planner_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     except Exception as e:  # truncated or foreign file
         raise ValueError(f"{path}: not a topovln planner checkpoint ({e})") from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path}: not a topovln planner checkpoint (format {CHECKPOINT_FORMAT})")
+        what = " (it is a controller file)" if isinstance(state, dict) and "config" in state else ""
+        raise ValueError(
+            f"{path}: not a topovln planner checkpoint (format {CHECKPOINT_FORMAT}){what}"
+        )
     return state
 
 
