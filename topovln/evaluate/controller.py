@@ -44,8 +44,7 @@ from topovln.policies import build_controller_policy
 from topovln.train.collection import ExpertLocalisation, task_envs
 from topovln.train.controller import DaggerConfig
 from topovln.train.rollouts import EpisodeResult, run_episodes
-from topovln.viz import TopDownCanvas, draw_house
-from topovln.viz.panorama import panorama_strip
+from topovln.viz.controller import episode_picture
 from topovln.world import generate_house
 from topovln.world.geometry import N_SECTORS
 
@@ -270,73 +269,9 @@ def _pictures(
         if r.trace is None or r.scene != scene:
             continue
         house = house or generate_house(scene)
-        img = episode_picture(house, r, config.env.success_radius)
+        img = episode_picture(house, r, TASKS[r.kind], config.env.success_radius)
         name = f"{split}_{setting}_{TASKS[r.kind]}_{r.task_id}.png".replace("=", "")
         path = out_dir / "episodes" / name
         path.parent.mkdir(parents=True, exist_ok=True)
         if not cv2.imwrite(str(path), img):
             raise OSError(f"could not write {path}")
-
-
-def episode_picture(house, result: EpisodeResult, success_radius: float) -> np.ndarray:
-    """BGR picture of one episode: the plan (numbered nodes) and the trajectory over the house
-    plan, then the observation panoramas at the start, the middle and the end with the sector
-    the controller chose (red arrow)."""
-    trace = result.trace
-    canvas = TopDownCanvas.for_house(house, px_per_m=30.0)
-    top = draw_house(house, canvas=canvas)
-    plan = result.plan_positions
-    canvas.polyline(top, plan, (200, 120, 0), 2)
-    canvas.polyline(top, np.asarray(trace.positions), (0, 0, 220), 2)
-    for i, p in enumerate(plan):
-        canvas.point(top, p, (200, 120, 0), 5)
-        c, r = canvas.world_to_px(p)
-        cv2.putText(
-            top,
-            str(i),
-            (int(c) + 5, int(r) - 5),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.45,
-            (120, 60, 0),
-            1,
-            cv2.LINE_AA,
-        )
-    goal_px = canvas.world_to_px(plan[-1])
-    cv2.circle(
-        top,
-        (int(goal_px[0]), int(goal_px[1])),
-        int(success_radius * canvas.px_per_m),
-        (0, 160, 0),
-        1,
-        cv2.LINE_AA,
-    )
-    canvas.point(top, trace.positions[-1], (0, 0, 120), 6)
-    m = result.metrics
-    title = (
-        f"{TASKS[result.kind]} plan of {result.plan_length} nodes, house {result.scene}, task "
-        f"{result.task_id}: {'SUCCESS' if m['success'] else 'failure'} after {int(m['steps'])} "
-        f"steps, {int(m['collisions'])} collisions, final distance {m['distance_to_goal']:.2f} m"
-    )
-    header = np.full((28, top.shape[1], 3), 255, np.uint8)
-    cv2.putText(header, title, (8, 19), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    n = len(trace.rgb)
-    scale = max(1, 480 // trace.rgb[0].shape[1])
-    strips = []
-    for t in sorted({0, n // 2, n - 1}):
-        sector = trace.sectors[t]
-        label = f"step {t}: subgoal {trace.subgoals[t]}, sector {sector if sector >= 0 else '-'}"
-        strips.append(
-            panorama_strip(
-                trace.rgb[t],
-                trace.depth[t],
-                scale=scale,
-                title=label,
-                arrow_sector=None if sector < 0 else sector,
-            )
-        )
-    width = max(top.shape[1], *(s.shape[1] for s in strips))
-    rows = [
-        np.pad(a, ((0, 0), (0, width - a.shape[1]), (0, 0)), constant_values=255)
-        for a in (header, top, *strips)
-    ]
-    return np.concatenate(rows, axis=0)

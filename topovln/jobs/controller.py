@@ -9,9 +9,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
-import numpy as np
-
 from topovln.envs.plan_follow import TASKS
 from topovln.evaluate.controller import ControllerEvalConfig, evaluate_controller
 from topovln.io import atomic_path
@@ -19,6 +16,7 @@ from topovln.recipes import Recipe, register_job
 from topovln.tracking import Run, progress
 from topovln.train.checkpoint import CONTROLLER
 from topovln.train.controller import DaggerConfig, train_controller
+from topovln.viz.controller import success_chart
 from topovln.world import generate_house, scene_id
 
 
@@ -49,7 +47,7 @@ def run_controller_dagger(recipe: Recipe[ControllerDaggerJob], run: Run) -> dict
     def on_iteration(record: dict[str, float], history: list[dict[str, float]]) -> None:
         step = int(record["iteration"])
         run.log_scalars({f"dagger/{k}": v for k, v in record.items()}, step=step)
-        run.log_image("dagger/success_per_iteration", success_chart(history), step=step)
+        run.log_image("dagger/success_per_iteration", success_chart(history, TASKS), step=step)
 
     result = train_controller(cfg, state_dir, recipe.seed, on_iteration)
     if state_dir != run.dir:
@@ -84,45 +82,3 @@ def run_controller_eval(recipe: Recipe[ControllerEvalConfig], run: Run) -> dict[
     rows = evaluate_controller(cfg, run.dir, recipe.seed)
     print((run.dir / "table.md").read_text())
     return {f"{r['setting']}/{r['map']}/{r['split']}": r["success"] for r in rows}
-
-
-def success_chart(
-    history: list[dict[str, float]], size: tuple[int, int] = (560, 360)
-) -> np.ndarray:
-    """RGB line chart of evaluation success per DAgger iteration (all tasks and each task)."""
-    w, h = size
-    left, right, top, bottom = 50, 130, 30, 40
-    img = np.full((h, w, 3), 255, np.uint8)
-    its = [int(r["iteration"]) for r in history]
-    x_max = max(max(its), 1)
-
-    def px(it: float, value: float) -> tuple[int, int]:
-        x = left + (w - left - right) * it / x_max
-        return int(round(x)), int(round(h - bottom - (h - top - bottom) * value))
-
-    font = cv2.FONT_HERSHEY_SIMPLEX
-    for v in np.linspace(0, 1, 5):
-        cv2.line(img, px(0, v), px(x_max, v), (225, 225, 225), 1)
-        cv2.putText(img, f"{v:.2f}", (6, px(0, v)[1] + 4), font, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
-    for it in range(x_max + 1):
-        cv2.putText(
-            img, str(it), (px(it, 0)[0] - 4, h - bottom + 16), font, 0.4, (0, 0, 0), 1, cv2.LINE_AA
-        )
-    cv2.putText(
-        img, "DAgger iteration (0 = offline)", (left, h - 8), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA
-    )
-    cv2.putText(img, "evaluation success", (left, 20), font, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    series = [("all", "eval_success", (0, 0, 0))] + [
-        (task, f"eval_success_{task}", colour)
-        for task, colour in zip(TASKS, ((31, 119, 180), (255, 127, 14), (44, 160, 44)), strict=True)
-    ]
-    for i, (label, key, colour) in enumerate(series):
-        pts = [px(r["iteration"], r[key]) for r in history if key in r]
-        for a, b in zip(pts[:-1], pts[1:], strict=True):
-            cv2.line(img, a, b, colour, 2, cv2.LINE_AA)
-        for p in pts:
-            cv2.circle(img, p, 3, colour, -1, cv2.LINE_AA)
-        y = top + 18 * i + 10
-        cv2.line(img, (w - right + 10, y), (w - right + 30, y), colour, 2)
-        cv2.putText(img, label, (w - right + 35, y + 4), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-    return img
