@@ -34,3 +34,4 @@ splits: [val_seen, val_unseen]
 workers: 2
 pictures: 2
 videos: 1
+threads: 1          # the policy's torch threads: one leaves the other core to the env workers
