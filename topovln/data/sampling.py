@@ -28,12 +28,11 @@ from topovln.expert import ExpertFollower, ExpertPlanner
 from topovln.sim.kinematics import Action, AgentState, step_agent
 from topovln.world import House, NavGrid
 from topovln.world.geometry import N_SECTORS
+from topovln.world.navgrid import FIELD_SLACK
 
 DECIMALS = 4
 GOAL_CANDIDATES = 16  # goal cells tried per start point
-# NavGrid.distance_field is up to 8 % longer than the geodesic; goal cells are preselected with
-# this slack and then checked with the exact geodesic.
-FIELD_SLACK = 1.08
+# Goal cells are preselected with NavGrid's field slack, then checked with the exact geodesic.
 
 
 def rounded(xy: np.ndarray) -> np.ndarray:

@@ -170,6 +170,7 @@ class VLNEnv(NavEnv):
                 f"VLNEnv: worker {worker} of {workers} gets none of the {len(self.episodes)} "
                 f"episodes of {cfg.split}: use at most {len(self.episodes)} workers"
             )
+        self._positions = {ep.episode_id: i for i, ep in enumerate(self.episodes)}
         self._maps = self._load_maps()
         super().__init__(
             house=self.source.house(self.share[0].scene_id),
@@ -352,7 +353,8 @@ class VLNEnv(NavEnv):
 
     def _task_reset(self, tensordict: TensorDictBase | None) -> AgentState:
         _, ep = self._next_episode()
-        self.episode, self._index = ep, self.episodes.index(ep)
+        self.episode, self._index = ep, self._positions[ep.episode_id]
+        self._episode_keys = self._episode_tensors(ep)
         self._use_house(self.source.house(ep.scene_id))
         self._plan = self._empty_plan()
         self._expert_plan = None
@@ -415,8 +417,9 @@ class VLNEnv(NavEnv):
         success = stop and self._distance < self.episode.goal_radius
         return float(success), stop
 
-    def _task_observation(self) -> dict[str, Any]:
-        cfg, ep = self.vln_config, self.episode
+    def _episode_tensors(self, ep: Episode) -> dict[str, Any]:
+        """The observation entries that stay fixed for the whole episode (built once at reset)."""
+        cfg = self.vln_config
         m = self._maps[ep.scene_id]
         tokens = [t for t in ep.instruction_tokens if t != 0][: cfg.max_instr_len]
         instr = torch.zeros(cfg.max_instr_len, dtype=torch.int64)
@@ -424,12 +427,6 @@ class VLNEnv(NavEnv):
         path = ep.node_path(cfg.map_kind)
         gt = torch.full((cfg.max_plan_nodes,), -1, dtype=torch.int64)
         gt[: len(path)] = torch.tensor(path, dtype=torch.int64)
-
-        def int1(v: int) -> torch.Tensor:
-            return torch.tensor([v], dtype=torch.int64)
-
-        plan = self._plan
-        metrics = {**self.motion.values, "distance_to_goal": self._distance}
         return {
             "map": {
                 "node_feat": m.node_feat,
@@ -440,20 +437,36 @@ class VLNEnv(NavEnv):
                 "edge_mask": m.edge_mask,
             },
             "instr": {"tokens": instr, "mask": torch.arange(cfg.max_instr_len) < len(tokens)},
+            "start": torch.tensor(path[0], dtype=torch.int64),
+            keys.EPISODE_ID: torch.tensor([ep.episode_id], dtype=torch.int64),
+            "goal": torch.tensor(ep.goal_position, dtype=torch.float32),
+            "gt_nodes": gt,
+        }
+
+    def _task_observation(self) -> dict[str, Any]:
+        fixed, plan = self._episode_keys, self._plan
+
+        def int1(v: int) -> torch.Tensor:
+            return torch.tensor([v], dtype=torch.int64)
+
+        metrics = {**self.motion.values, "distance_to_goal": self._distance}
+        return {
+            "map": fixed["map"],
+            "instr": fixed["instr"],
             "plan": {
-                "start": torch.tensor(path[0], dtype=torch.int64),
+                "start": fixed["start"],
                 "nodes": plan["nodes"],
                 "length": plan["length"],
                 "k": plan["k"],
             },
             "ctrl": {"phi_prev": plan["phi_prev"]},
-            keys.EPISODE_ID: int1(ep.episode_id),
+            keys.EPISODE_ID: fixed[keys.EPISODE_ID],
             "task": {
                 "scene": int1(self.house.seed),
                 "id": int1(self._episodes_started - 1),
                 "episode_index": int1(self._index),
-                "goal": torch.tensor(ep.goal_position, dtype=torch.float32),
-                "gt_nodes": gt,
+                "goal": fixed["goal"],
+                "gt_nodes": fixed["gt_nodes"],
             },
             "metrics": {k: torch.tensor(v, dtype=torch.float32) for k, v in metrics.items()},
         }

@@ -160,7 +160,6 @@ class EpisodeRun:
     """One finished episode: the dense trajectory and how it ended."""
 
     episode_id: int
-    scene_id: str
     positions: np.ndarray  # [T + 1, 2] world x, y: the start, then after each action
     headings: np.ndarray  # [T + 1] world yaw
     stopped: bool  # ended by STOP (else truncated at the step limit)
@@ -197,7 +196,6 @@ def rollout_episodes(
                     continue
                 step = td[b]
                 run = live[b]
-                run["plan"] = step[keys.PLAN_NODES][: int(step[keys.PLAN_LENGTH])].tolist()
                 _append(run, step["next"])
                 if done[b]:
                     runs.append(_finish(run, step))
@@ -225,31 +223,13 @@ def _finish(run: dict[str, Any], step) -> EpisodeRun:
     nxt = step["next"]
     return EpisodeRun(
         episode_id=run["episode_id"],
-        scene_id="",
         positions=np.stack(run["positions"]),
         headings=np.asarray(run["headings"]),
         stopped=bool(nxt[keys.TERMINATED]),
-        plan=run["plan"],
+        plan=step[keys.PLAN_NODES][: int(step[keys.PLAN_LENGTH])].tolist(),
         collisions=int(nxt[keys.metric("collisions")]),
         rgb=run["rgb"],
     )
-
-
-def goal_distances(
-    grid: NavGrid, points: np.ndarray, goal: np.ndarray, radius: float
-) -> np.ndarray:
-    """Geodesic distances from ``points`` [N, 2] to ``goal`` whose comparisons with ``radius``
-    are exact: the goal's distance field (8-connected, at most 8 % longer than the geodesic)
-    where it is clearly on one side, the exact geodesic near the radius."""
-    field_ = grid.distance_field(goal)
-    cells = grid.to_cell(points)
-    inside = (cells >= 0).all(1) & (cells < np.array(field_.shape)).all(1)
-    out = np.full(len(points), np.inf)
-    out[inside] = field_[cells[inside, 0], cells[inside, 1]]
-    unclear = ~((out < radius - 0.1) | (out > 1.08 * radius + 0.1))
-    for i in np.flatnonzero(unclear):
-        out[i] = grid.geodesic_distance(points[i], goal)
-    return out
 
 
 def dedup(points: np.ndarray) -> np.ndarray:
@@ -259,7 +239,7 @@ def dedup(points: np.ndarray) -> np.ndarray:
     return points[keep]
 
 
-def episode_metrics(
+def run_metrics(
     run: EpisodeRun,
     episode: Episode,
     grid: NavGrid,
@@ -275,7 +255,11 @@ def episode_metrics(
     success = run.stopped and ne < radius
     taken = path_length(run.positions)
     nd = ndtw(dedup(run.positions), reference, DTW_THRESHOLD)
-    oracle = bool((goal_distances(grid, dedup(run.positions), goal, radius) < radius).any())
+    points = dedup(run.positions)
+    field, clear = grid.field_distances(points, goal, radius)
+    oracle = bool((field[clear] < radius).any()) or any(
+        grid.geodesic_distance(p, goal) < radius for p in points[~clear]
+    )
     last = plan_xy[-1]
     return {
         "ps": float(grid.geodesic_distance(last, goal) < radius),
@@ -477,16 +461,14 @@ def evaluate_vln(
             gt = load_ground_truth(config.dataset, split)
             runs = _run_agents(config, source, agents, kind, split, episodes)
             for index, (agent, agent_runs) in enumerate(zip(agents, runs, strict=True)):
-                for r in agent_runs:
-                    r.scene_id = episodes[r.episode_id].scene_id
                 runs_out[(agent.label, kind, split)] = agent_runs
                 metrics = [
-                    episode_metrics(
+                    run_metrics(
                         r,
                         episodes[r.episode_id],
-                        source.grid(r.scene_id),
+                        source.grid(episodes[r.episode_id].scene_id),
                         np.asarray(gt[r.episode_id].locations, dtype=np.float64),
-                        source.maps(r.scene_id)[kind].positions[r.plan],
+                        source.maps(episodes[r.episode_id].scene_id)[kind].positions[r.plan],
                     )
                     for r in agent_runs
                 ]
@@ -606,7 +588,7 @@ def _media(source, kind, split, agent, runs, eps, config, index, log_image, log_
             goal=ep.goal_position,
             goal_radius=ep.goal_radius,
         )
-        house, topo = source.house(r.scene_id), source.maps(r.scene_id)[kind]
+        house, topo = source.house(ep.scene_id), source.maps(ep.scene_id)[kind]
         name = f"vln/{slug(agent.label)}/{kind}_{split}_{r.episode_id}"
         log_image(name, episode_picture(house, topo, view)[..., ::-1].copy())
         if i == 0 and index < config.videos and log_video is not None:

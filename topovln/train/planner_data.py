@@ -31,9 +31,6 @@ from topovln.modules.planner import PLAN_START, PLAN_TARGET
 from topovln.world import NavGrid
 
 MAP_KIND_CHOICES = ("ag", "predefined", "both")
-# NavGrid.distance_field is at most 8 % longer than the geodesic; values within this slack and
-# margin (metres) of a goal radius are recomputed exactly.
-FIELD_SLACK, FIELD_MARGIN = 1.08, 0.1
 
 
 def map_kinds(choice: str) -> tuple[str, ...]:
@@ -220,12 +217,11 @@ class PlannerData:
         sample = self.samples[row]
         grid = self.grids[sample.episode.scene_id]
         radius = sample.episode.goal_radius
-        field = grid.distance_field(np.asarray(sample.episode.goal_position, dtype=np.float64))
-        cells = grid.to_cell(self.topo(row).positions[np.asarray(plan, dtype=np.int64)])
-        inside = (cells >= 0).all(1) & (cells < np.array(field.shape)).all(1)
-        out = np.full(len(cells), np.inf)
-        out[inside] = field[cells[inside, 0], cells[inside, 1]]
-        clear = (out < radius - FIELD_MARGIN) | (out > FIELD_SLACK * radius + FIELD_MARGIN)
+        out, clear = grid.field_distances(
+            self.topo(row).positions[np.asarray(plan, dtype=np.int64)],
+            np.asarray(sample.episode.goal_position, dtype=np.float64),
+            radius,
+        )
         clear[-1] = False
         exact = np.flatnonzero(~clear)
         out[exact] = self.goal_distance(row, [plan[i] for i in exact])

@@ -29,6 +29,10 @@ from topovln.world.house import House
 EIGHT = np.ones((3, 3), dtype=bool)  # 8-connectivity, as the geodesic search moves diagonally
 _EPS = 1e-9
 
+# distance_field values are raw 8-connected grid distances, at most 8 % longer than the
+# geodesic; values within this slack and margin (metres) of a radius need the exact geodesic.
+FIELD_SLACK, FIELD_MARGIN = 1.08, 0.1
+
 
 def lattice_range(lo: float, hi: float, cell: float) -> tuple[int, int]:
     """Lattice indices ``[k0, k1)`` of the cells the open interval ``(lo, hi)`` overlaps."""
@@ -245,6 +249,20 @@ class NavGrid:
         snapped to the nearest navigable point first); inf where unreachable. Read-only; the last
         goal's field is cached."""
         return self._run(self._goal_cell(goal))
+
+    def field_distances(
+        self, points: np.ndarray, goal: np.ndarray, radius: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(distance-field values [N], clear [N]) of ``points`` to ``goal``: ``clear`` marks the
+        values that are on the same side of ``radius`` as the exact geodesic (the field is at
+        most ``FIELD_SLACK`` longer); compare the others with :meth:`geodesic_distance`."""
+        field = self.distance_field(goal)
+        cells = self.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        inside = (cells >= 0).all(1) & (cells < np.array(field.shape)).all(1)
+        out = np.full(len(cells), np.inf)
+        out[inside] = field[cells[inside, 0], cells[inside, 1]]
+        clear = (out < radius - FIELD_MARGIN) | (out > FIELD_SLACK * radius + FIELD_MARGIN)
+        return out, clear
 
     def geodesic_distance(self, a: np.ndarray, b: np.ndarray) -> float:
         """Length in metres of :meth:`shortest_path` from ``a`` to ``b``, inf when unreachable.
