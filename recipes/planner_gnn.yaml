@@ -14,5 +14,5 @@ dataset: data/topovln-cpu
 maps_cache: cache/maps
 map_kind: both
 planner: {variant: gnn}
-select: last
+select: best      # the epoch of best val_seen SR (OS for cmtp_ns); never val_unseen
 export: models/planner/gnn.pt

@@ -26,6 +26,7 @@ TRUNCATED = "truncated"  # bool [1]: ended by the step limit
 # --- topological map (padded to Nmax nodes / Emax edges) -------------------------------------
 MAP_NODE_FEAT = ("map", "node_feat")  # float32 [Nmax, F], the planner's node features
 MAP_NODE_PANO = ("map", "node_pano")  # float32 [Nmax, H, W, 4]: RGB / 255, depth / depth_scale
+MAP_ID = ("map", "id")  # int64 [1], the map's id (its house seed): NodePanoramaBank rows
 MAP_EDGE_INDEX = ("map", "edge_index")  # int64 [Emax, 2], (source, target) node ids
 MAP_EDGE_CAT = ("map", "edge_cat")  # int64 [Emax], 0..23 (8 directions x 3 distance bins)
 MAP_NODE_MASK = ("map", "node_mask")  # bool [Nmax], True for real nodes

@@ -25,6 +25,7 @@ from topovln.language.vocab import UNK_INDEX, Vocab
 from topovln.recipes import Recipe, TrackingConfig
 from topovln.sim.kinematics import AgentState, step_agent
 from topovln.world import NavGrid, scene_id
+from topovln.world.navgrid import FIELD_MARGIN, FIELD_SLACK
 
 
 def all_episodes(out):
@@ -116,23 +117,29 @@ def test_ground_truth_replays_to_the_goal(tiny):
 
 
 def test_node_paths_are_map_paths(tiny, tiny_maps):
+    # The first and last nodes are the geodesically closest to start and goal (within the
+    # distance field's slack), at most 2 m away on foot.
     config, out, _ = tiny
     for split in SPLITS:
         for e in load_split(out, split):
+            grid = NavGrid.from_house(load_scene(out, e.scene_id))
             for kind, topo in tiny_maps[e.scene_id].items():
                 nodes = e.node_path(kind)
-                d_start = np.linalg.norm(topo.positions - e.start_position, axis=1)
-                d_goal = np.linalg.norm(topo.positions - e.goal_position, axis=1)
+                d_start, d_goal = (
+                    np.array([grid.geodesic_distance(p, np.asarray(q)) for p in topo.positions])
+                    for q in (e.start_position, e.goal_position)
+                )
                 g = topo.graph()
                 if nodes is None:  # too far, or the closest nodes along the path are apart
                     assert (
-                        d_start.min() > 2.0
-                        or d_goal.min() > 2.0
+                        d_start.min() > 2.0 - FIELD_MARGIN
+                        or d_goal.min() > 2.0 - FIELD_MARGIN
                         or nx.number_connected_components(g) > 1
                     )
                     continue
-                assert nodes[0] == np.argmin(d_start) and nodes[-1] == np.argmin(d_goal)
-                assert d_start.min() <= 2.0 and d_goal.min() <= 2.0
+                for d, n in ((d_start, nodes[0]), (d_goal, nodes[-1])):
+                    assert d[n] <= FIELD_SLACK * d.min() + FIELD_MARGIN
+                    assert d[n] <= FIELD_SLACK * 2.0 + FIELD_MARGIN
                 assert len(set(nodes)) == len(nodes)
                 assert all(g.has_edge(a, b) for a, b in zip(nodes[:-1], nodes[1:], strict=True))
 

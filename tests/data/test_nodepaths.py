@@ -6,6 +6,19 @@ import pytest
 
 from topovln.data.nodepaths import NodePathMatcher, erase_loops
 from topovln.maps import TopoMap
+from topovln.world import NavGrid
+
+CELL = 0.05
+
+
+def open_grid(wall: tuple[float, float, float] | None = None) -> NavGrid:
+    """Free space over x in [-4, 10), y in [-4, 4); ``wall`` (x, y0, y1) blocks a segment."""
+    xs, ys = np.arange(-4, 10, CELL), np.arange(-4, 4, CELL)
+    free = np.ones((len(ys), len(xs)), bool)
+    if wall is not None:
+        x, y0, y1 = wall
+        free[(ys >= y0)[:, None] & (ys <= y1)[:, None] & (np.abs(xs - x) < CELL)[None]] = False
+    return NavGrid(free, (-4.0, -4.0), CELL)
 
 
 def topo(positions, edges) -> TopoMap:
@@ -24,8 +37,8 @@ def topo(positions, edges) -> TopoMap:
     )
 
 
-def matcher(t: TopoMap) -> NodePathMatcher:
-    return NodePathMatcher(t.positions, t.graph())
+def matcher(t: TopoMap, grid: NavGrid | None = None) -> NodePathMatcher:
+    return NodePathMatcher(t.positions, t.graph(), grid or open_grid())
 
 
 # A corridor of nodes 2 m apart along x, and a side node 4 (above node 1) linked to 0 and 2 only.
@@ -71,9 +84,20 @@ def test_far_start_or_goal_discards(path, reason):
 
 def test_within_two_metres_is_kept():
     nodes, reason = matcher(topo(CORRIDOR, CORRIDOR_EDGES)).match(
-        np.array([[-1.99, 0.0], [6.0, 0.0]]), 2.0, 0.1
+        np.array([[-1.9, 0.0], [6.0, 0.0]]), 2.0, 0.1
     )
     assert reason is None and nodes[0] == 0
+
+
+def test_a_node_behind_a_wall_is_not_the_closest():
+    # The goal (6.6, 0) is 0.6 m from node 3 (6, 0) straight, through a wall at x = 6.3 that
+    # leaves a way round only above y = 3: node 5 at (8, 0), 1.4 m away, is the closer one on foot.
+    t = topo([*CORRIDOR, (8, 0)], [*CORRIDOR_EDGES, (3, 5)])
+    grid = open_grid(wall=(6.3, -4.0, 3.0))
+    around = np.array([[0.0, 0.0], [6.0, 0.0], [6.0, 3.5], [6.6, 3.5], [6.6, 0.0]])
+    nodes, reason = matcher(t, grid).match(around, 8.0, 0.1)
+    assert reason is None and nodes[-1] == 5
+    assert matcher(t).match(around, 8.0, 0.1)[0][-1] == 3  # Euclidean-like without the wall
 
 
 def test_disconnected_map_discards():

@@ -13,6 +13,7 @@ from torchrl.envs.utils import check_env_specs
 
 from topovln import keys
 from topovln.data.files import load_split
+from topovln.data.source import DatasetMaps
 from topovln.envs import NavEnvConfig
 from topovln.envs.vln import ACTION_EXPERT, VLNEnv, VLNEnvConfig, episodes_of_worker
 from topovln.sim import PanoramaConfig, SimConfig
@@ -62,8 +63,8 @@ def test_reset_loads_the_episode_its_map_and_an_empty_plan(vln_setup, env):
     assert td[keys.PLAN_LENGTH].item() == 0 and td[keys.PLAN_K].item() == 1
     n = env.maps_of(ep.scene_id).num_nodes
     assert td[keys.MAP_NODE_MASK].sum().item() == n
-    assert td[keys.MAP_NODE_PANO].shape[-3:] == (*vln_setup["pano"], 4)  # resized on load
-    assert td[keys.MAP_NODE_PANO][n:].eq(0).all()
+    assert keys.MAP_NODE_PANO not in td.keys(True)  # a policy reads them from a bank by map id
+    assert td[keys.MAP_ID].item() == env.source.map_id(ep.scene_id)
     tokens = [t for t in ep.instruction_tokens if t]
     assert td[keys.INSTR_MASK].sum().item() == len(tokens)
     gt = td[keys.TASK_GT_NODES]
@@ -97,21 +98,20 @@ def test_unknown_episode_ids_are_an_error(vln_setup):
 @pytest.mark.parametrize("workers", [1, 2, 3])
 def test_eval_shares_cover_every_episode_once(vln_setup, workers):
     cfg = env_config(vln_setup)
-    n = len(load_split(vln_setup["data"], "val_unseen"))
     envs = [VLNEnv(cfg, vln_setup["config"], worker=w, workers=workers) for w in range(workers)]
+    n = envs[0].num_episodes()  # the split's episodes with a node path in this map kind
+    assert n >= 3
     seen = []
     for w, env in enumerate(envs):
         for _ in range(episodes_of_worker(n, w, workers)):
             env.reset()
             seen.append(env.episode.episode_id)
         env.close()
-    assert sorted(seen) == sorted(
-        ep.episode_id for ep in load_split(vln_setup["data"], "val_unseen")
-    )
+    assert sorted(seen) == sorted(ep.episode_id for ep in envs[0].episodes)
 
 
 def test_exactly_once_across_two_parallel_workers(vln_setup):
-    from topovln.evaluate.vln import rollout_episodes
+    from topovln.evaluate.vln import _call, rollout_episodes
     from topovln.policies.registry import (
         AgentContext,
         ControllerSpec,
@@ -123,24 +123,30 @@ def test_exactly_once_across_two_parallel_workers(vln_setup):
 
     cfg = env_config(vln_setup, feature_digest=None)
     ctx = AgentContext("ag", cfg.max_plan_nodes, 0, "")
+    source = DatasetMaps(vln_setup["data"], vln_setup["config"], vln_setup["maps"])
+    scenes = {ep.scene_id for ep in source.episodes("val_unseen")}
     policy = build_vln_policy(
         build_planner_component(PlannerSpec("shortest_path"), ctx).module,
         build_controller_component(ControllerSpec("expert"), ctx).module,
+        source.panorama_bank(scenes, "ag", 15.0, vln_setup["pano"]),
     )
     makers = [
         functools.partial(VLNEnv, cfg, vln_setup["config"], worker=w, workers=2) for w in (0, 1)
     ]
     env = ParallelEnv(2, makers)
     try:
-        n = len(load_split(vln_setup["data"], "val_unseen"))
+        n = _call(env, "num_episodes")[0]
         runs = rollout_episodes(env, policy, [episodes_of_worker(n, w, 2) for w in (0, 1)])
     finally:
         env.close()
     ids = [r.episode_id for r in runs]
     assert len(ids) == len(set(ids)) == n
-    assert sorted(ids) == sorted(
-        ep.episode_id for ep in load_split(vln_setup["data"], "val_unseen")
-    )
+    kept = [
+        ep.episode_id
+        for ep in load_split(vln_setup["data"], "val_unseen")
+        if ep.node_path("ag") is not None and len(ep.node_path("ag")) <= cfg.max_plan_nodes
+    ]
+    assert sorted(ids) == sorted(kept)
     assert all(r.stopped for r in runs)
 
 

@@ -175,7 +175,11 @@ def test_a_new_planner_is_one_file_and_one_recipe_key(vln_setup, tmp_path):
 
 
 def test_navigate_runs_and_pictures_one_episode(vln_setup, tmp_path, capsys):
-    episode = load_split(vln_setup["data"], "val_unseen")[0].episode_id
+    episode = next(
+        ep.episode_id
+        for ep in load_split(vln_setup["data"], "val_unseen")
+        if ep.node_path("ag") is not None
+    )
     out = tmp_path / "watch"
     args = ["navigate", "--data", str(vln_setup["data"]), "--episode", str(episode)]
     args += ["--planner", "shortest_path", "--controller", "expert", "--out", str(out)]

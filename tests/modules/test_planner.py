@@ -602,3 +602,45 @@ def test_paper_preset_runs_on_a_tiny_graph() -> None:
     with torch.no_grad():
         out = model.forward_teacher_forced(td)
     assert out.node_logits.shape[-1] == 5 and torch.isfinite(out.loss)
+
+
+@pytest.mark.parametrize("variant", ["cmtp", "cmtp_ns"])
+def test_sampled_prefixes_are_a_subset_of_the_exact_steps(variant: str) -> None:
+    td = random_batch(8, t_max=5)
+    model = build_planner(cpu_config(variant=variant)).eval()
+    exact = model.forward_teacher_forced(td)
+    torch.manual_seed(0)
+    sampled = model.forward_teacher_forced(td, prefixes=2)
+    assert (sampled.step_mask <= exact.step_mask).all()
+    assert sampled.step_mask.sum(1).tolist() == exact.step_mask.sum(1).clamp(max=2).tolist()
+    rows, steps = sampled.step_mask.nonzero().unbind(1)
+    torch.testing.assert_close(
+        sampled.node_logits[rows, steps], exact.node_logits[rows, steps]
+    )
+    assert torch.equal(sampled.target[rows, steps], exact.target[rows, steps])
+    # As many prefixes as the longest path: every step, as without sampling.
+    all_steps = model.forward_teacher_forced(td, prefixes=exact.step_mask.shape[1])
+    assert torch.equal(all_steps.step_mask, exact.step_mask)
+    torch.testing.assert_close(all_steps.loss, exact.loss)
+
+
+def test_fused_attention_is_multihead_attention() -> None:
+    from torch import nn
+
+    from topovln.modules.planner.transformer import Attention
+
+    torch.manual_seed(0)
+    reference = nn.MultiheadAttention(32, 4, batch_first=True).eval()
+    attention = Attention(32, 4, dropout=0.0).eval()
+    attention.load_state_dict(reference.state_dict())  # a checkpoint of either loads in both
+    x, context = torch.randn(3, 5, 32), torch.randn(3, 7, 32)
+    mask = torch.ones(3, 7, dtype=torch.bool)
+    mask[0, 4:], mask[2, 1:] = False, False
+    for ctx, m in ((context, mask), (x, mask[:, :5])):
+        want, want_w = reference(
+            x, ctx, ctx, key_padding_mask=~m, need_weights=True, average_attn_weights=False
+        )
+        got, got_w = attention(x, ctx, m, need_weights=True)
+        torch.testing.assert_close(got, want, atol=1e-6, rtol=1e-5)
+        torch.testing.assert_close(got_w, want_w, atol=1e-6, rtol=1e-5)
+        torch.testing.assert_close(attention(x, ctx, m)[0], want, atol=1e-6, rtol=1e-5)

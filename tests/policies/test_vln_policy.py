@@ -3,6 +3,8 @@ gathered from the map."""
 
 from __future__ import annotations
 
+import networkx as nx
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -10,6 +12,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from topovln import keys
+from topovln.maps import NodePanoramaBank, TopoMap
 from topovln.policies.vln import PlanOnce, PlanPanoramas, plan_panoramas
 
 
@@ -62,12 +65,35 @@ def test_a_plan_longer_than_the_carried_axis_is_an_error():
         plan_once(CountingPlanner(length=5))(state([0]))
 
 
-def test_plan_panoramas_gathers_nodes_and_zeroes_padding():
-    pano = torch.arange(2 * 3 * 2 * 4 * 4, dtype=torch.float32).reshape(2, 3, 2, 4, 4)
+def fake_map(n: int, value: float) -> TopoMap:
+    """A map of ``n`` nodes whose node ``i`` panorama has RGB (value + i) and depth 1 m."""
+    rgb = np.ones((n, 2, 4, 3), np.uint8) * (value + np.arange(n, dtype=np.uint8))[:, None, None, None]
+    g = nx.path_graph(n)
+    for i in g:
+        g.nodes[i]["pos"] = (float(i), 0.0)
+    return TopoMap.from_graph(
+        "ag", f"s{value}", g, np.full(n, -1), rgb, np.ones((n, 2, 4, 1), np.float32)
+    )
+
+
+def test_plan_panoramas_gathers_nodes_by_map_id_and_zeroes_padding():
+    maps = {7: fake_map(3, 10), 2: fake_map(2, 50)}
+    bank = NodePanoramaBank(maps, depth_scale=2.0)
     nodes = torch.tensor([[2, 0, -1], [1, -1, -1]])
-    out = PlanPanoramas()(pano, nodes)
+    map_id = torch.tensor([[7], [2]])
+    out = PlanPanoramas(bank)(map_id, nodes)
     assert out.shape == (2, 3, 2, 4, 4)
-    assert torch.equal(out[0, 0], pano[0, 2]) and torch.equal(out[0, 1], pano[0, 0])
-    assert torch.equal(out[1, 0], pano[1, 1]) and out[0, 2].eq(0).all() and out[1, 1:].eq(0).all()
-    td = TensorDict({keys.MAP_NODE_PANO: pano, keys.PLAN_NODES: nodes}, batch_size=[2])
-    assert torch.equal(plan_panoramas()(td)[keys.PLAN_PANO], out)
+    want = {m: torch.from_numpy(t.node_pano(2.0)) for m, t in maps.items()}
+    assert torch.equal(out[0, 0], want[7][2]) and torch.equal(out[0, 1], want[7][0])
+    assert torch.equal(out[1, 0], want[2][1]) and out[0, 2].eq(0).all() and out[1, 1:].eq(0).all()
+    assert torch.allclose(out[0, 0, 0, 0], torch.tensor([12 / 255, 12 / 255, 12 / 255, 0.5]))
+    td = TensorDict({keys.MAP_ID: map_id, keys.PLAN_NODES: nodes}, batch_size=[2])
+    assert torch.equal(plan_panoramas(bank)(td)[keys.PLAN_PANO], out)
+
+
+def test_the_bank_names_unknown_maps_and_nodes():
+    bank = NodePanoramaBank({7: fake_map(3, 10)}, depth_scale=2.0)
+    with pytest.raises(KeyError, match=r"maps \[5\] are not in the bank \[7\]"):
+        bank.gather(torch.tensor([5]), torch.tensor([[0]]))
+    with pytest.raises(IndexError, match="node ids 3 beyond"):
+        bank.gather(torch.tensor([7]), torch.tensor([[3]]))

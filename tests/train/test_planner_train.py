@@ -77,6 +77,14 @@ def test_batches_pad_maps_tokens_and_paths(dataset, train_config):
     seen = [r for rows, _ in data.batches(len(data) - 1, np.random.default_rng(0)) for r in rows]
     assert sorted(seen) == list(range(len(data)))
     assert len(list(data.batches(len(data) - 1))) == 1
+    # Bucketed: still every sample once, the same batches for the same seed, less padding.
+    bucketed = [r for r, _ in data.batches(4, np.random.default_rng(1), pool=4)]
+    again = [r for r, _ in data.batches(4, np.random.default_rng(1), pool=4)]
+    plain = [r for r, _ in data.batches(4, np.random.default_rng(1))]
+    assert sorted(np.concatenate(bucketed).tolist()) == list(range(len(data)))
+    assert all(np.array_equal(a, b) for a, b in zip(bucketed, again, strict=True))
+    assert data.pad_fraction(bucketed) <= data.pad_fraction(plain)
+    assert data.pad_fraction([np.array([0])]) == 0.0
 
 
 def test_discarded_and_too_long_paths_are_skipped_per_kind(dataset):
@@ -158,6 +166,8 @@ def test_warmup_linear_schedule():
         ({"batch_size": 1}, "batch_size=1"),
         ({"select": "first"}, "select='first'"),
         ({"warmup_fraction": 1.0}, "warmup_fraction=1.0"),
+        ({"prefixes_per_path": -1}, "prefixes_per_path=-1"),
+        ({"device": "gpu0"}, "device='gpu0'"),
     ],
 )
 def test_config_rejects_bad_values(dataset, train_config, overrides, message):

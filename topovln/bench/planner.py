@@ -1,16 +1,22 @@
-"""``topovln bench planner``: planner training throughput and decoding latency on a real map.
+"""``topovln bench planner``: planner training throughput on real dataset batches, and decoding.
 
-The AG map of house `scene_seed` (from the map store under cache/maps, built with SAPIEN the
-first time) carries synthetic episodes: shortest node paths between random node pairs, 30-50
-word instructions, random node features of the preset's width. Measured on this machine's CPU
-with torch's current thread count:
+Batches are the train split of ``--data`` (both map kinds, the dataset's own maps, paths and
+instructions; node features are random of the preset's width: their values do not change the
+cost). Everything is measured in this one process, on ``--device`` with torch's thread count:
 
-- `<preset>`: teacher-forced training samples/s (forward, backward, AdamW step; batch 16) of
-  CMTP and of the GNN baseline; milliseconds per greedy decoding step (CMTP-NS, which always
-  decodes max_steps steps) for a batch of 16 and for a single episode; forward and backward
-  milliseconds per training step.
-- with preset "cpu", also the "paper" planner's forward / backward milliseconds per step for a
-  few steps at batch 2 (on the CPU: expect seconds, not a GPU's milliseconds).
+- ``matmul_gflops``: the fp32 rate of a 1024 x 1024 matmul, so that runs on different machines
+  compare (``*_per_gflop`` divide throughputs by it);
+- ``cmtp_train_episodes_per_s``: CMTP training as the preset trains it
+  (``PlannerTrainConfig.preset``: plan steps sampled per path, bucketed batches, the planner
+  preset's attention dropout), forward + backward + AdamW, batch 16;
+- ``cmtp_exact_train_episodes_per_s``: every plan step of every path, unbucketed batches,
+  attention dropout 0.1 (exact teacher forcing as the paper trains), and ``cmtp_speedup``, the
+  ratio of the two;
+- ``gnn_train_episodes_per_s``: the GNN baseline (one goal prediction per episode);
+- ``pad_fraction``: the padded share of the map tokens the attention sees in the preset's
+  batches (each plan step of a sample carries its batch's largest map), and
+  ``pad_fraction_unbucketed``;
+- ``decode_ms_per_step_batch16`` / ``_batch1``: greedy decoding of CMTP-NS (always max_steps).
 """
 
 from __future__ import annotations
@@ -22,115 +28,134 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from topovln.data.config import DatasetConfig
-from topovln.language.vocab import Vocab
-from topovln.maps import MapsConfig, MapStore
+from topovln.data.files import load_vocab
+from topovln.data.source import DatasetMaps
+from topovln.jobs.planner import open_dataset
 from topovln.modules.planner import PlannerConfig, PlannerInputs, build_planner, param_groups
-from topovln.sim import PanoramaConfig, SimConfig
+from topovln.train.planner import PlannerTrainConfig
 from topovln.train.planner_data import MapTensors, PlannerData, episode_samples
-from topovln.train.planner_synthetic import WORDS, synthetic_episodes
-from topovln.world import NavGrid, generate_house, scene_id
 
 BATCH = 16
-PAPER_BATCH = 2
 
 
-def _timed(fn: Callable[[], object], repeats: int) -> float:
-    """Mean seconds per call after one warm-up call."""
-    fn()
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def matmul_gflops(device: torch.device, size: int = 1024, repeats: int = 20) -> float:
+    """fp32 GFLOP/s of a ``size`` x ``size`` matmul on ``device``."""
+    a = torch.randn(size, size, device=device)
+    b = torch.randn(size, size, device=device)
+    a @ b
+    _sync(device)
     start = time.perf_counter()
     for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - start) / repeats
+        a @ b
+    _sync(device)
+    return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
 
 
-def _train_step_times(
-    cfg: PlannerConfig, data: PlannerData, batch_size: int, steps: int, seed: int
-) -> dict[str, float]:
-    """Mean forward, backward and whole-step (with AdamW) milliseconds over `steps` steps."""
-    model = build_planner(cfg, seed).train()
+def real_batches_data(source: DatasetMaps, feat_dim: int, seed: int) -> PlannerData:
+    """The train split's samples on both map kinds, with random node features."""
+    rng = np.random.default_rng(seed)
+    kinds = tuple(source.kinds)
+    samples, skipped = episode_samples(source.episodes("train"), kinds, max_tokens=128)
+    maps, grids = {}, {}
+    for scene in sorted({s.episode.scene_id for s in samples}):
+        grids[scene] = source.grid(scene)
+        for kind, topo in source.maps(scene).items():
+            feat = rng.normal(size=(topo.num_nodes, feat_dim)).astype(np.float32)
+            maps[(scene, kind)] = MapTensors.of(topo, torch.from_numpy(feat))
+    return PlannerData(samples, maps, grids, skipped)
+
+
+def _train_rate(
+    cfg: PlannerConfig,
+    data: PlannerData,
+    device: torch.device,
+    batches: int,
+    pool: int,
+    prefixes: int,
+    seed: int,
+) -> float:
+    """Training episodes/s over ``batches`` batches (after one warm-up batch)."""
+    torch.manual_seed(seed)
+    model = build_planner(cfg, seed).to(device).train()
     opt = torch.optim.AdamW(param_groups(model, 0.01), lr=1e-4)
-    batches = [b for _, b in data.batches(batch_size, np.random.default_rng(seed))]
-    fwd = bwd = total = 0.0
-    for i in range(steps + 1):  # step 0 warms up (allocations, first kernels)
-        batch = batches[i % len(batches)]
-        t0 = time.perf_counter()
-        out = model.forward_teacher_forced(batch)
-        t1 = time.perf_counter()
+    run = [b for _, b in data.batches(BATCH, np.random.default_rng(seed), pool)][: batches + 1]
+    episodes, elapsed = 0, 0.0
+    for i, batch in enumerate(run):
+        batch = batch.to(device)
+        _sync(device)
+        start = time.perf_counter()
+        out = model.forward_teacher_forced(batch, prefixes)
         opt.zero_grad()
         out.loss.backward()
-        t2 = time.perf_counter()
         opt.step()
-        t3 = time.perf_counter()
-        if i:
-            fwd, bwd, total = fwd + t1 - t0, bwd + t2 - t1, total + t3 - t0
-    return {
-        "forward_ms": 1e3 * fwd / steps,
-        "backward_ms": 1e3 * bwd / steps,
-        "step_ms": 1e3 * total / steps,
-        "samples_per_s": batch_size * steps / total,
-    }
+        _sync(device)
+        if i:  # batch 0 warms up (allocations, first kernels)
+            elapsed += time.perf_counter() - start
+            episodes += batch.batch_size[0]
+    return episodes / elapsed
 
 
 def _decode_ms_per_step(
-    cfg: PlannerConfig, data: PlannerData, batch_size: int, seed: int, repeats: int
+    cfg: PlannerConfig, data: PlannerData, device: torch.device, batch_size: int, seed: int
 ) -> float:
-    """Milliseconds per greedy decoding step of CMTP-NS (every plan runs max_steps steps)."""
-    model = build_planner(replace(cfg, variant="cmtp_ns"), seed).eval()
-    inputs = PlannerInputs.from_tensordict(data.collate(range(batch_size)))
-    return 1e3 * _timed(lambda: model.plan(inputs), repeats) / cfg.max_steps
+    model = build_planner(replace(cfg, variant="cmtp_ns"), seed).to(device).eval()
+    inputs = PlannerInputs.from_tensordict(data.collate(range(batch_size)).to(device))
+    model.plan(inputs)
+    _sync(device)
+    start = time.perf_counter()
+    model.plan(inputs)
+    _sync(device)
+    return 1e3 * (time.perf_counter() - start) / cfg.max_steps
 
 
-def _data(topo, grid, sid: str, feat_dim: int, n: int, seed: int) -> PlannerData:
-    rng = np.random.default_rng(seed)
-    episodes = synthetic_episodes(
-        {"ag": topo}, grid, sid, n, rng, Vocab.build(WORDS), 1, DatasetConfig(), words=(30, 50)
-    )
-    samples, _ = episode_samples(episodes, ("ag",), max_tokens=128)
-    feat = torch.from_numpy(rng.normal(size=(topo.num_nodes, feat_dim)).astype(np.float32))
-    return PlannerData(samples, {(sid, "ag"): MapTensors.of(topo, feat)}, {sid: grid})
-
-
-def bench_planner(scene_seed: int = 0, preset: str = "cpu", seed: int = 0) -> dict:
+def bench_planner(
+    preset: str = "cpu",
+    seed: int = 0,
+    data: str = "data/topovln-cpu",
+    maps_cache: str = "cache/maps",
+    device: str = "cpu",
+    batches: int = 8,
+) -> dict:
     """The figures listed in the module docstring, as a JSON-ready dict."""
-    house, sid = generate_house(scene_seed), scene_id(scene_seed)
-    store = MapStore("cache/maps", MapsConfig(), SimConfig(pano=PanoramaConfig.preset("cpu")))
-    topo = store.get(house, sid, seed=0)["ag"]
-    grid = NavGrid.from_house(house)
-    cfg = PlannerConfig.preset(preset)
-    data = _data(topo, grid, sid, cfg.node_feat_dim, 4 * BATCH, seed)
-    path_nodes = [len(s.path) for s in data.samples]
-    steps = 8 if preset == "cpu" else 3
-    out: dict = {
-        "device": "cpu",
+    dev = torch.device(device)
+    source = open_dataset(data, maps_cache)
+    train = PlannerTrainConfig.preset(preset)
+    vocab = load_vocab(data)
+    cfg = replace(train.planner, vocab_size=len(vocab.words))
+    samples = real_batches_data(source, cfg.node_feat_dim, seed)
+    order = [r for r, _ in samples.batches(BATCH, np.random.default_rng(seed), train.bucket_pool)]
+    plain = [r for r, _ in samples.batches(BATCH, np.random.default_rng(seed))]
+    exact = replace(cfg, attention_dropout=0.1)
+    gflops = matmul_gflops(dev)
+    fast = _train_rate(cfg, samples, dev, batches, train.bucket_pool, train.prefixes_per_path, seed)
+    slow = _train_rate(exact, samples, dev, batches, 0, 0, seed)
+    gnn = _train_rate(replace(cfg, variant="gnn"), samples, dev, batches, 0, 0, seed)
+    out = {
+        "device": str(dev),
+        "preset": preset,
         "torch_threads": torch.get_num_threads(),
-        "scene_seed": scene_seed,
-        "map_nodes": topo.num_nodes,
-        "map_edges": len(topo.edges),
-        "path_nodes_mean": float(np.mean(path_nodes)),
-        "instruction_tokens_mean": float(np.mean([len(s.tokens) for s in data.samples])),
+        "dataset": data,
+        "train_samples": len(samples),
+        "path_nodes_mean": float(np.mean([len(s.path) for s in samples.samples])),
+        "map_nodes_mean": float(np.mean([samples.topo(r).num_nodes for r in range(len(samples))])),
+        "prefixes_per_path": train.prefixes_per_path,
+        "bucket_pool": train.bucket_pool,
+        "attention_dropout": cfg.attention_dropout,
+        "matmul_gflops": gflops,
+        "cmtp_train_episodes_per_s": fast,
+        "cmtp_exact_train_episodes_per_s": slow,
+        "cmtp_speedup": fast / slow,
+        "gnn_train_episodes_per_s": gnn,
+        "cmtp_train_episodes_per_s_per_gflop": fast / gflops,
+        "gnn_train_episodes_per_s_per_gflop": gnn / gflops,
+        "pad_fraction": samples.pad_fraction(order),
+        "pad_fraction_unbucketed": samples.pad_fraction(plain),
+        "decode_ms_per_step_batch16": _decode_ms_per_step(cfg, samples, dev, BATCH, seed),
+        "decode_ms_per_step_batch1": _decode_ms_per_step(cfg, samples, dev, 1, seed),
     }
-    block = {
-        "batch": BATCH,
-        "cmtp_train": _train_step_times(cfg, data, BATCH, steps, seed),
-        "gnn_train": _train_step_times(
-            PlannerConfig.preset(preset, variant="gnn"), data, BATCH, steps, seed
-        ),
-        "decode_ms_per_step_batch16": _decode_ms_per_step(cfg, data, BATCH, seed, 2),
-        "decode_ms_per_step_batch1": _decode_ms_per_step(cfg, data, 1, seed, 3),
-    }
-    out[preset] = block
-    if preset == "cpu":
-        paper = PlannerConfig.preset("paper")
-        paper_data = _data(topo, grid, sid, paper.node_feat_dim, 2 * PAPER_BATCH, seed)
-        out["paper"] = {
-            "batch": PAPER_BATCH,
-            "cmtp_train": _train_step_times(paper, paper_data, PAPER_BATCH, 2, seed),
-        }
-    return _rounded(out)
-
-
-def _rounded(value):
-    if isinstance(value, dict):
-        return {k: _rounded(v) for k, v in value.items()}
-    return round(value, 3) if isinstance(value, float) else value
+    return {k: round(v, 4) if isinstance(v, float) else v for k, v in out.items()}

@@ -94,7 +94,7 @@ class _HouseBuilder:
         self.config, self.house, self.scene_id = config, house, sid
         grid = NavGrid.from_house(house, config.house.nav_cell, config.house.agent_radius)
         self.sampler = PathSampler(house, grid, ExpertPlanner(grid, config.expert), config)
-        self.matchers = {k: NodePathMatcher(m.positions, m.graph()) for k, m in maps.items()}
+        self.matchers = {k: NodePathMatcher(m.positions, m.graph(), grid) for k, m in maps.items()}
 
     def paths(self, split: str, n: int, seed: int) -> list[_Path]:
         cfg = self.config

@@ -2,15 +2,16 @@
 ground truth trajectory positions with the closest nodes in the topological maps").
 
 The reference path is resampled every ``step`` metres and each point replaced by its closest
-node (Euclidean); repeats of a node in a row are merged; where two consecutive nodes are not
+node by geodesic distance on the house's ``NavGrid`` (a Euclidean-closest node can stand behind a
+wall, metres of walking away: a path ending there would stop out of the goal's reach); repeats of a node in a row are merged; where two consecutive nodes are not
 joined by an edge, the map's shortest path between them (by edge length) is inserted; loops are
 then erased (a node met again cuts the nodes since its first visit), so the result is a simple
-path along edges of the map. An episode whose start or goal is farther than ``max_snap`` metres
-from its closest node is discarded for that map (paper: 2 m), as is one whose nodes the map does
+path along edges of the map. An episode whose start or goal is farther than ``max_snap`` geodesic
+metres from its closest node is discarded for that map (paper: 2 m), as is one whose nodes the map does
 not connect.
 
 Example:
-    >>> matcher = NodePathMatcher(topo)                                  # doctest: +SKIP
+    >>> matcher = NodePathMatcher(topo.positions, topo.graph(), grid)    # doctest: +SKIP
     >>> nodes, reason = matcher.match(reference_path, max_snap=2.0, step=0.1)  # doctest: +SKIP
 """
 
@@ -20,6 +21,7 @@ import networkx as nx
 import numpy as np
 
 from topovln.data.sampling import resample_path
+from topovln.world import NavGrid
 
 # Why an episode has no node path in a map.
 DISCARD_REASONS = ("start_far", "goal_far", "disconnected")
@@ -42,19 +44,27 @@ def erase_loops(nodes: list[int]) -> list[int]:
 
 
 class NodePathMatcher:
-    """Matches paths to the nodes of one map (``positions`` [N, 2] and its undirected graph)."""
+    """Matches paths to the nodes of one map (``positions`` [N, 2] and its undirected graph) in
+    the house of ``grid``."""
 
-    def __init__(self, positions: np.ndarray, graph: nx.Graph):
+    def __init__(self, positions: np.ndarray, graph: nx.Graph, grid: NavGrid):
         self.positions = np.asarray(positions, dtype=np.float64)
         self.graph = graph
+        self.grid = grid
         if not len(self.positions):
             raise ValueError("NodePathMatcher: the map has no nodes")
+        self._fields: np.ndarray | None = None  # [N, H, W] geodesic metres to each node
 
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Index of the closest node to each point (M, 2), and its distance."""
-        d = np.linalg.norm(points[:, None, :] - self.positions[None, :, :], axis=-1)
-        idx = np.argmin(d, axis=1)
-        return idx, d[np.arange(len(points)), idx]
+        """Index of the geodesically closest node to each point (M, 2), and its distance
+        (inf where no node is reachable)."""
+        if self._fields is None:
+            self._fields = self.grid.distance_fields(self.positions)
+        cells = self.grid.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        cells = np.clip(cells, 0, np.array(self.grid.shape) - 1)
+        d = self._fields[:, cells[:, 0], cells[:, 1]]  # [N, M]
+        idx = np.argmin(d, axis=0)
+        return idx, d[idx, np.arange(len(cells))]
 
     def match(
         self, path: np.ndarray, max_snap: float, step: float

@@ -8,12 +8,13 @@ Example:
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 from topovln.data.config import DatasetConfig
 from topovln.data.episode import Episode
 from topovln.data.files import load_scene, load_split
-from topovln.maps import MapStore, TopoMap
+from topovln.maps import MapStore, NodePanoramaBank, TopoMap
 from topovln.world import House, NavGrid
 
 
@@ -56,6 +57,22 @@ class DatasetMaps:
                 self.house(scene_id), scene_id, self.config.maps_seed
             )
         return self._maps[scene_id]
+
+    def map_id(self, scene_id: str) -> int:
+        """The id of the house's maps in ``("map", "id")`` and panorama banks: its seed."""
+        return int(self.house(scene_id).seed)
+
+    def panorama_bank(
+        self,
+        scenes: Iterable[str],
+        kind: str,
+        depth_scale: float,
+        size: tuple[int, int] | None = None,
+    ) -> NodePanoramaBank:
+        """The node panoramas of the ``kind`` maps of ``scenes``, by map id."""
+        return NodePanoramaBank(
+            {self.map_id(s): self.maps(s)[kind] for s in scenes}, depth_scale, size
+        )
 
     def map_file(self, scene_id: str, kind: str) -> Path:
         return self.store.paths(scene_id)[kind]

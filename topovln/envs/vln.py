@@ -8,8 +8,11 @@ planner data uses). VLN-CE's rules: an episode ends at STOP (terminated) or afte
 (``nav.sim.sliding``, as the controller is trained).
 
 Observations (topovln.keys): the panorama ``("obs", ...)``; the map ``("map", ...)`` padded to
-``Nmax`` nodes / ``Emax`` edges (node features from the feature cache, node panoramas of the one
-map store resized to the observation size); ``("instr", ...)``; ``("plan", "start")``. The plan
+``Nmax`` nodes / ``Emax`` edges (node features from the feature cache) and its id
+``("map", "id")``; ``("instr", ...)``; ``("plan", "start")``. The node panoramas are not
+observations: a policy gathers those of its plan from a ``NodePanoramaBank`` of the same map
+store by ``("map", "id")`` (``DatasetMaps.panorama_bank``), instead of the env copying every
+node's panorama at every step. The plan
 state ``("plan", "nodes" | "length" | "k")`` and ``("ctrl", "phi_prev")`` is the policy's: the
 env declares it in its state spec, starts it empty (length 0: not planned yet; k 1;
 phi_prev -1) and copies it from each step's input, so a planner that runs once per episode and
@@ -32,8 +35,8 @@ Episodes: ``sampling="eval"`` deals the split's episodes round-robin to ``worker
 Example:
     >>> env = VLNEnv(VLNEnvConfig(split="val_unseen", map_kind="ag"), dataset_config)
     >>> td = env.reset()
-    >>> td["map", "node_pano"].shape, td["plan", "length"]   # doctest: +SKIP
-    (torch.Size([97, 32, 96, 4]), tensor([0]))
+    >>> td["map", "node_feat"].shape, td["plan", "length"]   # doctest: +SKIP
+    (torch.Size([97, 256]), tensor([0]))
 """
 
 from __future__ import annotations
@@ -99,8 +102,6 @@ class VLNEnvConfig:
     """Emax, the edge axis of the map keys; 0 takes the most edges of the split's maps."""
     max_instr_len: int = 128
     """L, the token axis; longer instructions keep their first L tokens."""
-    depth_scale: float = 15.0
-    """Metres mapped to 1.0 in the node panoramas' depth channel (the controller's)."""
     feature_digest: str | None = None
     """Digest of the node feature extractor whose cached features fill ``("map", "node_feat")``
     (a planner checkpoint's ``feature_digest``); None writes zeros of width 1 (oracle planners
@@ -126,10 +127,10 @@ class VLNEnvConfig:
                 f"VLNEnvConfig: max_plan_nodes={self.max_plan_nodes} must be >= 2 and "
                 f"max_instr_len={self.max_instr_len} >= 1"
             )
-        if self.max_map_nodes < 0 or self.max_map_edges < 0 or not self.depth_scale > 0:
+        if self.max_map_nodes < 0 or self.max_map_edges < 0:
             raise ValueError(
-                f"VLNEnvConfig: max_map_nodes={self.max_map_nodes}, max_map_edges="
-                f"{self.max_map_edges} must be >= 0 and depth_scale={self.depth_scale} > 0"
+                f"VLNEnvConfig: max_map_nodes={self.max_map_nodes} and max_map_edges="
+                f"{self.max_map_edges} must be >= 0"
             )
 
 
@@ -138,8 +139,8 @@ class _MapTensors:
     """One house's map, padded to the env's axes."""
 
     topo: TopoMap
+    map_id: torch.Tensor
     node_feat: torch.Tensor
-    node_pano: torch.Tensor
     node_mask: torch.Tensor
     edge_index: torch.Tensor
     edge_cat: torch.Tensor
@@ -214,9 +215,10 @@ class VLNEnv(NavEnv):
             else:
                 kept.append(ep)
         if not kept:
+            which = f"episodes {list(cfg.episode_ids)}" if cfg.episode_ids else "episode"
             raise ValueError(
-                f"VLNEnv: no episode of {cfg.split!r} in {cfg.dataset} has a node path in "
-                f"{cfg.map_kind!r} maps of at most {cfg.max_plan_nodes} nodes"
+                f"VLNEnv: no {which} of {cfg.split!r} in {cfg.dataset} has a node path in "
+                f"{cfg.map_kind!r} maps of at most {cfg.max_plan_nodes} nodes ({skipped})"
             )
         return kept, skipped
 
@@ -236,13 +238,10 @@ class VLNEnv(NavEnv):
                     f"{cfg.split} have up to {have} {name}"
                 )
         self.n_max, self.e_max = cfg.max_map_nodes or n_max, cfg.max_map_edges or e_max
-        size = (cfg.nav.sim.pano.height, cfg.nav.sim.pano.width)
         out = {}
         for scene, topo in topos.items():
             feat = self._node_features(scene, topo)
             n, e = topo.num_nodes, len(topo.edges)
-            pano = torch.zeros(self.n_max, *size, 4)
-            pano[:n] = torch.from_numpy(topo.node_pano(cfg.depth_scale, size))
             node_feat = torch.zeros(self.n_max, feat.shape[1])
             node_feat[:n] = feat
             edge_index = torch.zeros(self.e_max, 2, dtype=torch.int64)
@@ -251,8 +250,8 @@ class VLNEnv(NavEnv):
             edge_cat[:e] = torch.as_tensor(topo.edge_cat, dtype=torch.int64)
             out[scene] = _MapTensors(
                 topo,
+                torch.tensor([self.source.map_id(scene)], dtype=torch.int64),
                 node_feat,
-                pano,
                 torch.arange(self.n_max) < n,
                 edge_index,
                 edge_cat,
@@ -288,7 +287,6 @@ class VLNEnv(NavEnv):
 
     def _task_specs(self) -> dict[str, Any]:
         cfg = self.vln_config
-        pano = cfg.nav.sim.pano
         n, e, k, length = self.n_max, self.e_max, cfg.max_plan_nodes, cfg.max_instr_len
 
         def spec(*shape: int, dtype: torch.dtype = torch.int64) -> Unbounded:
@@ -296,8 +294,8 @@ class VLNEnv(NavEnv):
 
         return {
             "map": Composite(
+                id=spec(1),
                 node_feat=spec(n, self.feat_dim, dtype=torch.float32),
-                node_pano=spec(n, pano.height, pano.width, 4, dtype=torch.float32),
                 node_mask=spec(n, dtype=torch.bool),
                 edge_index=spec(e, 2),
                 edge_cat=spec(e),
@@ -429,8 +427,8 @@ class VLNEnv(NavEnv):
         gt[: len(path)] = torch.tensor(path, dtype=torch.int64)
         return {
             "map": {
+                "id": m.map_id,
                 "node_feat": m.node_feat,
-                "node_pano": m.node_pano,
                 "node_mask": m.node_mask,
                 "edge_index": m.edge_index,
                 "edge_cat": m.edge_cat,

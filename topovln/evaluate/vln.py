@@ -61,7 +61,7 @@ from topovln.evaluate.metrics import (
     wilson_interval,
 )
 from topovln.io import atomic_write_text
-from topovln.maps import MAP_KINDS
+from topovln.maps import MAP_KINDS, NodePanoramaBank
 from topovln.modules.features import build_extractor, map_features
 from topovln.policies.registry import (
     AgentContext,
@@ -81,6 +81,8 @@ CONTROLLER_RADIUS = 1.0  # CS: stopped within this geodesic distance of the plan
 RATES = ("ps", "cs", "sr", "os")
 MEANS = ("ne", "spl", "ndtw", "sdtw", "steps", "collisions", "path_length")
 MAP_LABELS = {"ag": "AG", "predefined": "Predefined"}
+# The env and plan panoramas of agents that do not say (oracles): the cpu controller's.
+DEFAULT_PANO_SIZE, DEFAULT_DEPTH_SCALE = (32, 96), 15.0
 
 
 @dataclass(frozen=True)
@@ -340,7 +342,6 @@ class EnvNeeds:
     """What an agent needs from the env; None where any value serves (oracles)."""
 
     pano_size: tuple[int, int] | None
-    depth_scale: float | None
     feature_digest: str | None
     feature_dir: str | None
     max_instr_len: int | None
@@ -350,7 +351,6 @@ class EnvNeeds:
         fcfg = agent.planner.feature_config
         return cls(
             agent.controller.pano_size,
-            agent.controller.depth_scale,
             agent.planner.feature_digest,
             fcfg.cache_dir if fcfg is not None else None,
             agent.planner.max_instr_len,
@@ -373,9 +373,9 @@ class EnvNeeds:
 def env_config(
     config: VLNEvalConfig, needs: EnvNeeds, kind: str, split: str, episode_ids
 ) -> VLNEnvConfig:
-    """The VLNEnv of ``needs`` (defaults: the cpu controller's 32 x 96 panoramas, depth / 15 m,
-    no node features, 128 tokens)."""
-    h, w = needs.pano_size or (32, 96)
+    """The VLNEnv of ``needs`` (defaults: the cpu controller's 32 x 96 panoramas, no node
+    features, 128 tokens)."""
+    h, w = needs.pano_size or DEFAULT_PANO_SIZE
     nav = NavEnvConfig(
         sim=SimConfig(pano=PanoramaConfig(height=h, width=w), sliding=config.sliding),
         max_steps=config.max_steps,
@@ -389,10 +389,20 @@ def env_config(
         episode_ids=tuple(episode_ids),
         max_plan_nodes=config.max_plan_nodes,
         max_instr_len=needs.max_instr_len or 128,
-        depth_scale=needs.depth_scale or 15.0,
         feature_digest=needs.feature_digest,
         feature_dir=needs.feature_dir or "cache/node_feat",
     )
+
+
+def agent_bank(
+    source: DatasetMaps, agent: Agent, kind: str, scenes: Sequence[str], env: VLNEnvConfig
+) -> NodePanoramaBank:
+    """The node panoramas the agent's controller reads (its size and depth scale; an oracle
+    controller's: the observation size, depth / 15 m)."""
+    pano = env.nav.sim.pano
+    size = agent.controller.pano_size or (pano.height, pano.width)
+    depth_scale = agent.controller.depth_scale or DEFAULT_DEPTH_SCALE
+    return source.panorama_bank(scenes, kind, depth_scale, size)
 
 
 def make_env(
@@ -526,7 +536,10 @@ def _run_agents(
             shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
             for i in members:
                 _call(env, "restart_episodes")
-                policy = build_vln_policy(agents[i].planner.module, agents[i].controller.module)
+                bank = agent_bank(source, agents[i], kind, scenes, env_cfg)
+                policy = build_vln_policy(
+                    agents[i].planner.module, agents[i].controller.module, bank
+                )
                 runs = rollout_episodes(env, policy, shares, record)
                 out[i] = sorted(runs, key=lambda r: r.episode_id)
         finally:

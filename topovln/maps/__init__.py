@@ -1,5 +1,6 @@
 """Topological maps: exploration, agent-generated and designer graphs, storage, statistics."""
 
+from topovln.maps.bank import NodePanoramaBank
 from topovln.maps.build import MapsConfig, build_maps
 from topovln.maps.construction import PredefinedConfig, agent_generated_graph, predefined_graph
 from topovln.maps.exploration import ExplorationConfig, Trajectory, explore
@@ -17,6 +18,7 @@ __all__ = [
     "N_EDGE_CATEGORIES",
     "ExplorationConfig",
     "MapStore",
+    "NodePanoramaBank",
     "node_feature_path",
     "MapsConfig",
     "PredefinedConfig",

@@ -1,25 +1,25 @@
 """The VLN agent as one policy: plan once per episode, gather the plan's panoramas, then control.
 
-``build_vln_policy(planner, controller)`` is a ``TensorDictSequential`` of
+``build_vln_policy(planner, controller, bank)`` is a ``TensorDictSequential`` of
 
 1. ``PlanOnce(planner)``: where ``("plan", "length")`` is 0 (the env's reset value: not planned
    yet) it runs the planner, a module writing ``("plan", "nodes")`` [B, T] (start first, -1
    padded, T <= Kmax) and ``("plan", "length")`` [B]; elsewhere the carried plan stays. The env
    carries the plan to the next step like the controller's ``("plan", "k")``, so the planner
    runs exactly once per episode, at its first step, batched over the envs that just reset.
-2. ``PlanPanoramas``: ``("plan", "pano")`` [Kmax, H, W, 4] gathered from ``("map", "node_pano")``
-   by ``("plan", "nodes")`` (zeros beyond the plan).
+2. ``PlanPanoramas(bank)``: ``("plan", "pano")`` [Kmax, H, W, 4], the panoramas of
+   ``("plan", "nodes")`` in map ``("map", "id")`` from a ``NodePanoramaBank`` at the controller's
+   panorama size and depth scale (zeros beyond the plan).
 3. the controller: Algorithm 1 (C_high -> stubbornness bias -> C_low -> plan finisher, see
    :mod:`topovln.policies.controller`), or any module reading the plan and writing ``"action"``.
 
 Example:
-    >>> policy = build_vln_policy(planner_module, controller_policy)
+    >>> bank = source.panorama_bank(scenes, "ag", depth_scale=15.0, size=(32, 96))
+    >>> policy = build_vln_policy(planner_module, controller_policy, bank)
     >>> td = policy(env.reset())   # plans, then acts: td["action"], td["plan", "nodes"]
 """
 
 from __future__ import annotations
-
-import math
 
 import torch
 from tensordict import TensorDictBase
@@ -27,6 +27,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequ
 from torch import nn
 
 from topovln import keys
+from topovln.maps import NodePanoramaBank
 
 
 class PlanOnce(TensorDictModuleBase):
@@ -76,28 +77,26 @@ class PlanOnce(TensorDictModuleBase):
 
 
 class PlanPanoramas(nn.Module):
-    """``forward(node_pano [..., N, H, W, 4], nodes [..., K]) -> plan_pano [..., K, H, W, 4]``,
-    zero where ``nodes`` is -1."""
+    """``forward(map_id [..., 1], nodes [..., K]) -> plan_pano [..., K, H, W, 4]`` from
+    ``bank``, zero where ``nodes`` is -1."""
 
-    def forward(self, node_pano: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
-        batch = nodes.shape[:-1]
-        n = math.prod(batch)
-        pano = node_pano.reshape(n, *node_pano.shape[-4:])
-        idx = nodes.reshape(n, -1)
-        rows = torch.arange(n, device=idx.device)[:, None]
-        out = pano[rows, idx.clamp(min=0)] * (idx >= 0)[..., None, None, None]
-        return out.reshape(*batch, *out.shape[1:])
+    def __init__(self, bank: NodePanoramaBank):
+        super().__init__()
+        self.bank = bank
+
+    def forward(self, map_id: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
+        return self.bank.gather(map_id, nodes)
 
 
-def plan_panoramas() -> TensorDictModule:
+def plan_panoramas(bank: NodePanoramaBank) -> TensorDictModule:
     """The ``PlanPanoramas`` stage with its keys."""
     return TensorDictModule(
-        PlanPanoramas(), in_keys=[keys.MAP_NODE_PANO, keys.PLAN_NODES], out_keys=[keys.PLAN_PANO]
+        PlanPanoramas(bank), in_keys=[keys.MAP_ID, keys.PLAN_NODES], out_keys=[keys.PLAN_PANO]
     )
 
 
 def build_vln_policy(
-    planner: TensorDictModuleBase, controller: TensorDictModuleBase
+    planner: TensorDictModuleBase, controller: TensorDictModuleBase, bank: NodePanoramaBank
 ) -> TensorDictSequential:
-    """The VLN agent: ``PlanOnce(planner)``, ``PlanPanoramas``, then ``controller``."""
-    return TensorDictSequential(PlanOnce(planner), plan_panoramas(), controller)
+    """The VLN agent: ``PlanOnce(planner)``, ``PlanPanoramas(bank)``, then ``controller``."""
+    return TensorDictSequential(PlanOnce(planner), plan_panoramas(bank), controller)

@@ -89,6 +89,13 @@ class PlannerTrainConfig:
     epochs: int = 30
     # Samples per optimiser step (paper: 16).
     batch_size: int = 16
+    # CMTP: plan steps trained per path and batch, drawn at random (0: every step, exact
+    # teacher forcing). Each step re-runs the whole map and cross-modal stack, so k steps of a
+    # path of T cost about k / T of all of them.
+    prefixes_per_path: int = 0
+    # Bucket batches by map size: sort each run of this many batches' worth of shuffled samples
+    # by node count before cutting it (0: no bucketing). Less padding, houses still mixed.
+    bucket_pool: int = 0
     # Peak AdamW learning rate (paper: 2e-5).
     lr: float = 2e-5
     # Share of all steps spent warming the learning rate up linearly from 0; it then decays
@@ -109,6 +116,8 @@ class PlannerTrainConfig:
     resume: str | None = None
     # torch intra-op threads (0 keeps torch's default).
     threads: int = 0
+    # Where the model trains: "cpu", "cuda", "cuda:1", ... (checkpoints are saved for the CPU).
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
         def bad(name: str, allowed: str) -> ValueError:
@@ -123,6 +132,13 @@ class PlannerTrainConfig:
         for name in ("epochs", "batch_size"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise bad(name, "an integer >= 1")
+        for name in ("prefixes_per_path", "bucket_pool"):
+            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
+                raise bad(name, "an integer >= 0")
+        try:
+            torch.device(self.device)
+        except RuntimeError as e:
+            raise bad("device", "a torch device such as 'cpu' or 'cuda'") from e
         if self.batch_size < 2:
             raise bad("batch_size", ">= 2 (the GNN's BatchNorm needs two graphs per batch)")
         if not self.lr > 0:
@@ -141,17 +157,21 @@ class PlannerTrainConfig:
 
     @classmethod
     def preset(cls, name: str) -> PlannerTrainConfig:
-        """ "paper": appendix B.1 (lr 2e-5, batch 16, 1024-d features). "cpu": the cpu planner
-        and features, 8 epochs at a higher learning rate (1e-3): the cpu dataset gives only 16
-        steps per epoch and map kind (252 episodes), 2e-5 would barely move the weights."""
+        """ "paper": appendix B.1 (lr 2e-5, batch 16, 1024-d features, every plan step of every
+        path). "cpu": the cpu planner and features, 12 epochs at a higher learning rate (1e-3):
+        the cpu dataset gives only 16 steps per epoch and map kind (252 episodes), 2e-5 would
+        barely move the weights; 3 random plan steps per path and bucketed batches (about 5x
+        the episodes/s of exact teacher forcing, `topovln bench planner`)."""
         if name == "paper":
             return cls()
         if name == "cpu":
             return cls(
                 planner=PlannerConfig.preset("cpu"),
                 features=FeatureConfig.preset("cpu"),
-                epochs=8,
+                epochs=12,
                 lr=1e-3,
+                prefixes_per_path=3,
+                bucket_pool=4,
                 threads=1,
             )
         raise ValueError(f"PlannerTrainConfig preset {name!r}: expected 'cpu' or 'paper'")
@@ -245,9 +265,10 @@ def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> di
     """Teacher-forced loss / accuracy (sample-weighted batch means) and plan SR / OS / NE."""
     was_training = model.training
     model.eval()
+    device = next(model.parameters()).device
     loss = acc = 0.0
     for rows, batch in data.batches(batch_size):
-        out = model.forward_teacher_forced(batch)
+        out = model.forward_teacher_forced(batch.to(device))
         loss += float(out.loss) * len(rows)
         acc += float(out.accuracy) * len(rows)
     model.train(was_training)
@@ -293,7 +314,8 @@ def train_planner(
     )
     load_s = time.perf_counter() - load
 
-    model = build_planner(pcfg, seed)
+    device = torch.device(config.device)
+    model = build_planner(pcfg, seed).to(device)
     opt = torch.optim.AdamW(param_groups(model, config.weight_decay), lr=config.lr)
     steps_per_epoch = math.ceil(len(train) / config.batch_size)
     if len(train) > 1 and len(train) % config.batch_size == 1:
@@ -313,7 +335,7 @@ def train_planner(
                 "config or other node features than this recipe"
             )
         model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
+        opt.load_state_dict(state["optimizer"])  # follows the parameters' device
         sched.load_state_dict(state["scheduler"])
         rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])
@@ -337,8 +359,8 @@ def train_planner(
         model.train()
         t0 = time.perf_counter()
         loss_sum = acc_sum = 0.0
-        for rows, batch in train.batches(config.batch_size, rng):
-            out = model.forward_teacher_forced(batch)
+        for rows, batch in train.batches(config.batch_size, rng, config.bucket_pool):
+            out = model.forward_teacher_forced(batch.to(device), config.prefixes_per_path)
             opt.zero_grad()
             out.loss.backward()
             if config.grad_clip:
@@ -396,6 +418,7 @@ def train_planner(
         **{f"skipped_train_{k}": v for k, v in train.skipped.items()},
         **{f"final_{k}": v for k, v in final.items() if k != "epoch"},
         "best_epoch": best["epoch"],
+        "chosen_epoch": best["epoch"] if config.select == "best" else final["epoch"],
         f"best_val_{key}": best[f"val_{key}"],
         "checkpoint": str(chosen),
         "export": config.export,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 from collections import Counter
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -182,19 +182,42 @@ class PlannerData:
         )
 
     def batches(
-        self, batch_size: int, rng: np.random.Generator | None = None
+        self, batch_size: int, rng: np.random.Generator | None = None, pool: int = 0
     ) -> Iterator[tuple[np.ndarray, TensorDict]]:
         """(rows, batch) pairs over all samples, shuffled by `rng` (in order without). A last
-        batch of a single sample joins the one before (BatchNorm needs two graphs)."""
-        if batch_size < 1:
-            raise ValueError(f"batch_size={batch_size}: expected >= 1")
+        batch of a single sample joins the one before (BatchNorm needs two graphs).
+
+        `pool` > 0 buckets by map size: each run of `pool` batches' worth of shuffled samples is
+        sorted by node count before it is cut, and the batches are shuffled again, so a batch
+        pads its maps to similar sizes while it still mixes houses (see `pad_fraction`)."""
+        if batch_size < 1 or pool < 0:
+            raise ValueError(f"batch_size={batch_size}, pool={pool}: expected >= 1 and >= 0")
         order = rng.permutation(len(self)) if rng is not None else np.arange(len(self))
+        if pool:
+            size = np.array([self.maps[s.map_key].topo.num_nodes for s in self.samples])
+            chunks = [order[i : i + pool * batch_size] for i in range(0, len(order), pool * batch_size)]
+            order = np.concatenate([c[np.argsort(size[c], kind="stable")] for c in chunks])
         cuts = list(range(0, len(order), batch_size))
         if len(cuts) > 1 and len(order) - cuts[-1] == 1:
             cuts.pop()
-        for i, start in enumerate(cuts):
-            rows = order[start : cuts[i + 1] if i + 1 < len(cuts) else len(order)]
+        spans = [(c, cuts[i + 1] if i + 1 < len(cuts) else len(order)) for i, c in enumerate(cuts)]
+        if pool and rng is not None:
+            spans = [spans[i] for i in rng.permutation(len(spans))]
+        for start, stop in spans:
+            rows = order[start:stop]
             yield rows, self.collate(rows)
+
+    def pad_fraction(self, batches: Iterable[np.ndarray], steps: bool = True) -> float:
+        """Padded share of the map tokens the planner's attention sees over `batches` (row
+        arrays): each of a sample's plan steps (`steps`; else once per sample) carries the
+        batch's largest map."""
+        real = padded = 0
+        for rows in batches:
+            nodes = np.array([self.topo(int(r)).num_nodes for r in rows])
+            weight = np.array([len(self.samples[int(r)].path) for r in rows]) if steps else 1
+            real += int((nodes * weight).sum())
+            padded += int((nodes.max() * np.ones_like(nodes) * weight).sum())
+        return 1.0 - real / padded if padded else 0.0
 
     def goal_distance(self, row: int, nodes: Sequence[int]) -> np.ndarray:
         """Geodesic metres (NavGrid.geodesic_distance) from each of `nodes` of sample `row`'s

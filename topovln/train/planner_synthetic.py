@@ -128,7 +128,7 @@ def synthetic_episodes(
     other maps' node paths are matched like a real build's (None when too far)."""
     base = next(iter(maps.values()))
     graph = base.graph()
-    matchers = {k: NodePathMatcher(m.positions, m.graph()) for k, m in maps.items()}
+    matchers = {k: NodePathMatcher(m.positions, m.graph(), grid) for k, m in maps.items()}
     out = []
     while len(out) < n:
         a, b = (int(v) for v in rng.choice(base.num_nodes, 2, replace=False))

@@ -250,6 +250,17 @@ class NavGrid:
         goal's field is cached."""
         return self._run(self._goal_cell(goal))
 
+    def distance_fields(self, goals: np.ndarray) -> np.ndarray:
+        """[N, H, W] float32: :meth:`distance_field` of each of the ``goals`` [N, 2] (the
+        one-goal cache is left alone)."""
+        if self._mcp is None:
+            self._mcp = MCP_Geometric(np.where(self.free, 1.0, np.inf), fully_connected=True)
+        out = np.empty((len(goals), *self.shape), dtype=np.float32)
+        for n, goal in enumerate(np.asarray(goals, dtype=np.float64).reshape(-1, 2)):
+            cost, _ = self._mcp.find_costs([self._goal_cell(goal)])
+            out[n] = np.where(self.free, cost * self.cell, np.inf)
+        return out
+
     def field_distances(
         self, points: np.ndarray, goal: np.ndarray, radius: float
     ) -> tuple[np.ndarray, np.ndarray]:

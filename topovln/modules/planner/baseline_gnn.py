@@ -69,8 +69,9 @@ class GNNPlanner(nn.Module):
         )
         return self.head(nodes).squeeze(-1).masked_fill(~inputs.node_mask, -torch.inf)
 
-    def forward_teacher_forced(self, batch: TensorDictBase) -> GoalOutput:
-        """Goal loss against the last node of the ground-truth path ("expert", "plan")."""
+    def forward_teacher_forced(self, batch: TensorDictBase, prefixes: int = 0) -> GoalOutput:
+        """Goal loss against the last node of the ground-truth path ("expert", "plan"); one
+        prediction per episode, so `prefixes` (CMTP's step sampling) does not apply."""
         inputs = PlannerInputs.from_tensordict(batch)
         path = target_path(batch, inputs.node_mask)
         goal = path.gather(1, ((path >= 0).sum(1, keepdim=True) - 1)).squeeze(1)

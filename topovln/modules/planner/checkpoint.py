@@ -46,12 +46,15 @@ def stop_aware(variant: str) -> bool:
 def predict_plans(
     model: CMTP | GNNPlanner, data: Batches, batch_size: int, max_steps: int | None = None
 ) -> list[np.ndarray]:
-    """The model's plan (node ids, start first) for every sample, in sample order."""
+    """The model's plan (node ids, start first) for every sample, in sample order (batches
+    move to the model's device)."""
     was_training = model.training
     model.eval()
+    device = next(model.parameters()).device
     plans: list[np.ndarray] = [np.zeros(0, np.int64)] * len(data)
     for rows, batch in data.batches(batch_size):
-        nodes, length = model.plan(PlannerInputs.from_tensordict(batch), max_steps)
+        inputs = PlannerInputs.from_tensordict(batch.to(device))
+        nodes, length = (t.cpu() for t in model.plan(inputs, max_steps))
         for r, p, n in zip(rows, nodes.numpy(), length.numpy(), strict=True):
             plans[int(r)] = p[:n].copy()
     model.train(was_training)
@@ -75,7 +78,7 @@ def planner_state(
         "feature_digest": feature_digest,
         "map_kind": map_kind,
         "vocab_digest": vocab_digest,
-        "model": model.state_dict(),
+        "model": {k: v.cpu() for k, v in model.state_dict().items()},
         "epoch": 0,
         "history": [],
         **extra,

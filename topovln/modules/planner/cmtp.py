@@ -91,8 +91,9 @@ class CMTP(nn.Module):
         self.map_norm = nn.LayerNorm(c.d_model)
         self.map_drop = nn.Dropout(c.dropout)
         self.stop_token = nn.Parameter(torch.randn(c.d_model)) if c.has_stop_token else None
-        self.map_encoder = Encoder(c.map_layers, c.d_model, c.n_heads, c.d_ff, c.dropout)
-        self.cross = CrossModalEncoder(c.cross_layers, c.d_model, c.n_heads, c.d_ff, c.dropout)
+        dims = (c.d_model, c.n_heads, c.d_ff, c.dropout, c.attention_dropout)
+        self.map_encoder = Encoder(c.map_layers, *dims)
+        self.cross = CrossModalEncoder(c.cross_layers, *dims)
         self.head = nn.Linear(c.d_model, 1)
         self.stop_head = nn.Linear(c.d_model, 1) if c.variant == "cmtp_bce" else None
 
@@ -158,11 +159,17 @@ class CMTP(nn.Module):
         """One plan step for one prefix [B, T] per sample (encode + step)."""
         return self.step(self.encode(inputs), prefix, return_attention)
 
-    def forward_teacher_forced(self, batch: TensorDictBase) -> TeacherForcedOutput:
-        """Every step of the ground-truth paths (key ("expert", "plan")) in one batched pass.
+    def forward_teacher_forced(
+        self, batch: TensorDictBase, prefixes: int = 0
+    ) -> TeacherForcedOutput:
+        """The steps of the ground-truth paths (key ("expert", "plan")) in one batched pass.
 
         Step s of a path of T nodes sees the prefix path[:s + 1] and targets path[s + 1], or the
         stop action at s = T - 1 (cmtp, cmtp_bce, cmtp_r). cmtp_ns has no stop step: T - 1 steps.
+        Every step runs the whole map and cross-modal stack (the trajectory positions change the
+        map input), so `prefixes` > 0 runs only that many steps of each path, drawn uniformly
+        without replacement (torch's RNG): an unbiased estimate of each path's mean step loss at
+        about prefixes / T of the cost. 0 runs every step.
         """
         inputs = PlannerInputs.from_tensordict(batch)
         b, n = inputs.node_mask.shape
@@ -172,6 +179,10 @@ class CMTP(nn.Module):
         n_steps = length - 1 if self.config.variant == "cmtp_ns" else length
         steps = torch.arange(t_max, device=path.device)
         step_mask = steps[None] < n_steps[:, None]
+        if prefixes and prefixes < t_max:
+            draw = torch.rand(b, t_max).to(path.device).masked_fill(~step_mask, 2.0)
+            rank = draw.argsort(1).argsort(1)
+            step_mask = step_mask & (rank < prefixes)
         row, s = step_mask.nonzero().unbind(1)
         prefix = path[row].masked_fill(steps[None] > s[:, None], -1)
         out = self.step(self.encode(inputs).select(row), prefix)

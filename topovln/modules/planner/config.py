@@ -64,6 +64,9 @@ class PlannerConfig:
     cross_layers: int = 5
     # Dropout probability in embeddings, attention outputs and feed-forward sub-layers.
     dropout: float = 0.1
+    # Dropout on the attention probabilities (LXMERT: 0.1). On a CPU it draws a mask per
+    # attention map and rules out the fused attention kernel: the cpu preset uses 0.
+    attention_dropout: float = 0.1
     # Learned trajectory position embeddings (the longest plan prefix the model accepts).
     n_traj_positions: int = 32
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
@@ -94,8 +97,9 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.n_heads={self.n_heads!r}: must divide d_model={self.d_model!r}"
             )
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"PlannerConfig.dropout={self.dropout!r}: must be in [0, 1)")
+        for name in ("dropout", "attention_dropout"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"PlannerConfig.{name}={getattr(self, name)!r}: must be in [0, 1)")
         if not 0.0 < self.stop_bce_weight < 1.0:
             raise ValueError(
                 f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
@@ -152,5 +156,6 @@ PRESETS: dict[str, PlannerConfig] = {
         lang_layers=2,
         map_layers=1,
         cross_layers=2,
+        attention_dropout=0.0,
     ),
 }

@@ -1,23 +1,81 @@
 """LXMERT-style transformer parts: post-LN sub-layers, single-modality and cross-modal encoders.
 
-Masks follow the planner's convention, True = valid token; nn.MultiheadAttention's
-key_padding_mask wants the opposite, so the layers pass `~mask`.
+Masks follow the planner's convention, True = valid token (``scaled_dot_product_attention``'s
+boolean ``attn_mask`` convention too).
 """
 
 from __future__ import annotations
 
+import math
+
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from topovln.modules.planner.config import PlannerConfig
 
 
-class AttentionSublayer(nn.Module):
-    """LayerNorm(x + Dropout(Attn(x, context, context)))."""
+class Attention(nn.Module):
+    """Multi-head attention through ``F.scaled_dot_product_attention`` (fused kernels where the
+    device has them), with ``nn.MultiheadAttention``'s parameters (``in_proj_weight``,
+    ``in_proj_bias``, ``out_proj``), so its checkpoints load unchanged. Dropout on the attention
+    probabilities while training, as LXMERT."""
 
     def __init__(self, d_model: int, n_heads: int, dropout: float) -> None:
         super().__init__()
-        self.attn = nn.MultiheadAttention(d_model, n_heads, dropout=dropout, batch_first=True)
+        if d_model % n_heads:
+            raise ValueError(f"Attention: d_model={d_model} is not a multiple of n_heads={n_heads}")
+        self.n_heads, self.dropout = n_heads, dropout
+        self.in_proj_weight = nn.Parameter(torch.empty(3 * d_model, d_model))
+        self.in_proj_bias = nn.Parameter(torch.zeros(3 * d_model))
+        self.out_proj = nn.Linear(d_model, d_model)
+        nn.init.xavier_uniform_(self.in_proj_weight)
+        nn.init.zeros_(self.out_proj.bias)
+
+    def _heads(self, x: torch.Tensor) -> torch.Tensor:
+        b, n, d = x.shape
+        return x.view(b, n, self.n_heads, d // self.n_heads).transpose(1, 2)
+
+    def forward(
+        self,
+        x: torch.Tensor,
+        context: torch.Tensor,
+        context_mask: torch.Tensor,
+        need_weights: bool = False,
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(out [B, S, d], per-head weights [B, H, S, T] with ``need_weights``, else None);
+        ``context_mask`` [B, T] is True at valid context tokens."""
+        d = x.shape[-1]
+        w, bias = self.in_proj_weight, self.in_proj_bias
+        if x is context:
+            q, k, v = F.linear(x, w, bias).split(d, dim=-1)
+        else:
+            q = F.linear(x, w[:d], bias[:d])
+            k, v = F.linear(context, w[d:], bias[d:]).split(d, dim=-1)
+        q, k, v = self._heads(q), self._heads(k), self._heads(v)
+        mask = context_mask[:, None, None, :]
+        weights = None
+        if need_weights:
+            scores = (q @ k.transpose(-1, -2)) / math.sqrt(q.shape[-1])
+            weights = scores.masked_fill(~mask, -torch.inf).softmax(-1)
+            out = F.dropout(weights, self.dropout, self.training) @ v
+        else:
+            p = self.dropout if self.training else 0.0
+            out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=p)
+        out = out.transpose(1, 2).reshape(x.shape)
+        return self.out_proj(out), weights
+
+
+class AttentionSublayer(nn.Module):
+    """LayerNorm(x + Dropout(Attn(x, context, context))); ``attention_dropout`` (None: as
+    ``dropout``) drops attention probabilities."""
+
+    def __init__(
+        self, d_model: int, n_heads: int, dropout: float, attention_dropout: float | None = None
+    ) -> None:
+        super().__init__()
+        p_attn = dropout if attention_dropout is None else attention_dropout
+        self.attn = Attention(d_model, n_heads, p_attn)
         self.drop = nn.Dropout(dropout)
         self.norm = nn.LayerNorm(d_model)
 
@@ -29,14 +87,7 @@ class AttentionSublayer(nn.Module):
         need_weights: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """`need_weights` also returns per-head weights [B, H, len(x), len(context)]."""
-        out, weights = self.attn(
-            x,
-            context,
-            context,
-            key_padding_mask=~context_mask,
-            need_weights=need_weights,
-            average_attn_weights=False,
-        )
+        out, weights = self.attn(x, context, context_mask, need_weights)
         return self.norm(x + self.drop(out)), weights
 
 
@@ -56,9 +107,16 @@ class FeedForwardSublayer(nn.Module):
 class EncoderLayer(nn.Module):
     """Single-modality layer: self-attention, then feed-forward."""
 
-    def __init__(self, d_model: int, n_heads: int, d_ff: int, dropout: float) -> None:
+    def __init__(
+        self,
+        d_model: int,
+        n_heads: int,
+        d_ff: int,
+        dropout: float,
+        attention_dropout: float | None = None,
+    ) -> None:
         super().__init__()
-        self.self_attn = AttentionSublayer(d_model, n_heads, dropout)
+        self.self_attn = AttentionSublayer(d_model, n_heads, dropout, attention_dropout)
         self.ff = FeedForwardSublayer(d_model, d_ff, dropout)
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -68,10 +126,19 @@ class EncoderLayer(nn.Module):
 class Encoder(nn.Module):
     """A stack of single-modality layers."""
 
-    def __init__(self, n_layers: int, d_model: int, n_heads: int, d_ff: int, dropout: float):
+    def __init__(
+        self,
+        n_layers: int,
+        d_model: int,
+        n_heads: int,
+        d_ff: int,
+        dropout: float,
+        attention_dropout: float | None = None,
+    ):
         super().__init__()
         self.layers = nn.ModuleList(
-            EncoderLayer(d_model, n_heads, d_ff, dropout) for _ in range(n_layers)
+            EncoderLayer(d_model, n_heads, d_ff, dropout, attention_dropout)
+            for _ in range(n_layers)
         )
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -91,7 +158,9 @@ class LanguageEncoder(nn.Module):
         self.index = nn.Embedding(c.max_instr_len, c.d_model)
         self.norm = nn.LayerNorm(c.d_model)
         self.drop = nn.Dropout(c.dropout)
-        self.encoder = Encoder(c.lang_layers, c.d_model, c.n_heads, c.d_ff, c.dropout)
+        self.encoder = Encoder(
+            c.lang_layers, c.d_model, c.n_heads, c.d_ff, c.dropout, c.attention_dropout
+        )
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         length = tokens.shape[1]
@@ -119,13 +188,20 @@ class CrossModalLayer(nn.Module):
     """
 
     def __init__(
-        self, d_model: int, n_heads: int, d_ff: int, dropout: float, update_lang: bool = True
+        self,
+        d_model: int,
+        n_heads: int,
+        d_ff: int,
+        dropout: float,
+        update_lang: bool = True,
+        attention_dropout: float | None = None,
     ) -> None:
         super().__init__()
-        self.cross = AttentionSublayer(d_model, n_heads, dropout)
-        self.map_self = AttentionSublayer(d_model, n_heads, dropout)
+        p = attention_dropout
+        self.cross = AttentionSublayer(d_model, n_heads, dropout, p)
+        self.map_self = AttentionSublayer(d_model, n_heads, dropout, p)
         self.map_ff = FeedForwardSublayer(d_model, d_ff, dropout)
-        self.lang_self = AttentionSublayer(d_model, n_heads, dropout) if update_lang else None
+        self.lang_self = AttentionSublayer(d_model, n_heads, dropout, p) if update_lang else None
         self.lang_ff = FeedForwardSublayer(d_model, d_ff, dropout) if update_lang else None
 
     def forward(
@@ -152,10 +228,20 @@ class CrossModalLayer(nn.Module):
 class CrossModalEncoder(nn.Module):
     """A stack of cross-modal layers; keeps the first layer's map -> language attention."""
 
-    def __init__(self, n_layers: int, d_model: int, n_heads: int, d_ff: int, dropout: float):
+    def __init__(
+        self,
+        n_layers: int,
+        d_model: int,
+        n_heads: int,
+        d_ff: int,
+        dropout: float,
+        attention_dropout: float | None = None,
+    ):
         super().__init__()
         self.layers = nn.ModuleList(
-            CrossModalLayer(d_model, n_heads, d_ff, dropout, update_lang=i < n_layers - 1)
+            CrossModalLayer(
+                d_model, n_heads, d_ff, dropout, i < n_layers - 1, attention_dropout
+            )
             for i in range(n_layers)
         )
 
