@@ -36,13 +36,10 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp
 
     state = load_checkpoint(tmp_path)
     assert state["iteration"] == 1 and state["buffer_len"] == cfg.offline_samples
+    assert state["offered"] == cfg.offline_samples
     assert [r["iteration"] for r in state["history"]] == [0]
-    # The killed iteration wrapped around the bounded buffer (60 + 40 > 80 samples): slots
-    # 60..79 and 0..19. Slots 20..59 hold offline samples that the schedule keeps.
     before = stored(tmp_path, cfg)
     assert len(before) == cfg.offline_samples
-    kept = before[20:60].clone()
-    assert (kept["iteration"] == 0).all()
 
     seen = []
     result = train_controller(cfg, tmp_path, seed=0, on_iteration=lambda r, h: seen.append(r))
@@ -50,12 +47,21 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp
     assert [r["beta"] for r in result.history] == [1.0, 0.75]
     assert result.history[0] == state["history"][0]
     assert [r["iteration"] for r in seen] == [1]
+    # 60 + 40 samples offered to 80 slots: the last 20 went through the reservoir, so both
+    # iterations keep a share and the offline samples still there are intact.
     assert result.buffer_len == cfg.buffer_size
+    assert result.history[1]["offered"] == cfg.offline_samples + cfg.samples_per_iteration
     after = stored(tmp_path, cfg)
-    assert (after["iteration"][20:60] == 0).all()
-    assert (after["iteration"][:20] == 1).all() and (after["iteration"][60:] == 1).all()
+    its = after["iteration"]
+    assert (its[cfg.offline_samples :] == 1).all()  # appended while there was room
+    assert 0 < int((its == 0).sum()) < cfg.offline_samples
+    shares = result.history[1]
+    assert shares["buffer_share_it0"] + shares["buffer_share_it1"] == pytest.approx(1.0)
+    assert shares["buffer_share_it0"] == pytest.approx(float((its == 0).float().mean()))
+    intact = (before["iteration"] == 0) & (its[: cfg.offline_samples] == 0)
+    assert intact.any()
     for key in ("phi", "rho", ("o_curr", "rgb"), ("o_k", "depth")):
-        assert torch.equal(after[20:60][key], kept[key])
+        assert torch.equal(after[: cfg.offline_samples][intact][key], before[intact][key])
     assert load_checkpoint(tmp_path)["iteration"] == 2
 
     record = result.history[1]
@@ -72,6 +78,7 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp
         "eval_success_ag",
         "eval_success_predefined",
         "buffer_len",
+        "sample_bytes",
     ):
         assert key in record, key
     assert record["samples"] == cfg.samples_per_iteration

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -10,7 +11,14 @@ from topovln import keys
 from topovln.envs.plan_follow import EXPERT_K, EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
 from topovln.modules.controller import HighLevelController
 from topovln.train.collection import build_collection_policy, worker_scenes
-from topovln.train.samples import TRAJ_IDS, frames_to_samples, make_buffer, repeats, sample_inputs
+from topovln.train.samples import (
+    TRAJ_IDS,
+    aggregate,
+    frames_to_samples,
+    make_buffer,
+    repeats,
+    sample_inputs,
+)
 
 H, W, KMAX, SCALE = 4, 24, 5, 15.0
 
@@ -108,3 +116,43 @@ def test_houses_are_dealt_round_robin(tiny_dagger):
         tiny_dagger, train_scenes=(0, 1, 2, 3, 4), workers=2, envs_per_worker=3, frames_per_batch=40
     )
     assert worker_scenes(cfg, 0) == (0, 2, 4) and worker_scenes(cfg, 1) == (1, 3, 0)
+
+
+def id_samples(start: int, n: int, iteration: int) -> TensorDict:
+    return TensorDict(
+        id=torch.arange(start, start + n),
+        iteration=torch.full((n,), iteration),
+        batch_size=[n],
+    )
+
+
+def test_aggregation_keeps_every_iterations_share(tmp_path):
+    # 100 offline samples, then four iterations of 30, into 50 slots.
+    buffer = make_buffer(tmp_path / "buffer", max_size=50, batch_size=10)
+    rng, offered = np.random.default_rng(0), 0
+    sizes = [100, 30, 30, 30, 30]
+    for it, n in enumerate(sizes):
+        for part in range(0, n, 7):  # in collector-sized pieces
+            chunk = id_samples(offered, min(7, n - part), it)
+            offered = aggregate(buffer, chunk, 50, offered, rng)
+    assert offered == sum(sizes) and len(buffer) == 50
+    held = buffer.storage[:50]
+    assert len(set(held["id"].tolist())) == 50  # no sample twice
+    counts = torch.bincount(held["iteration"], minlength=5)
+    assert (counts > 0).all(), counts  # the offline expert data included
+    # Every iteration is still sampled after the last one.
+    drawn = torch.cat([buffer.sample()["iteration"] for _ in range(20)])
+    assert set(drawn.tolist()) == set(range(5))
+
+
+def test_aggregation_appends_while_there_is_room_and_repeats_with_its_seed(tmp_path):
+    def fill(path):
+        buffer = make_buffer(path, max_size=8, batch_size=2)
+        offered = aggregate(buffer, id_samples(0, 5, 0), 8, 0, np.random.default_rng(3))
+        assert buffer.storage[:5]["id"].tolist() == [0, 1, 2, 3, 4]
+        aggregate(buffer, id_samples(5, 20, 1), 8, offered, np.random.default_rng(3))
+        return buffer.storage[:8]["id"].tolist()
+
+    first = fill(tmp_path / "a")
+    assert first == fill(tmp_path / "b") and len(set(first)) == 8
+    assert all(i >= 5 for i in first[5:])  # slots 5..7 filled by the second call

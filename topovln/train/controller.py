@@ -8,16 +8,19 @@ Iteration ``i`` (0 = the offline stage):
 2. The collector runs the controller policy (Algorithm 1; each env step takes the expert's action
    with probability beta) in ``PlanFollowEnv`` houses; every visited state is expert-labelled
    (see ``topovln.train.samples``) and exactly ``offline_samples`` (i = 0) or
-   ``samples_per_iteration`` samples are added to the replay buffer on disk. The buffer holds at
-   most ``buffer_size`` samples; once full, TorchRL's round-robin writer overwrites the oldest.
+   ``samples_per_iteration`` samples are aggregated into the replay buffer on disk. The buffer
+   holds at most ``buffer_size`` samples; once full, reservoir sampling keeps it a uniform
+   sample of everything aggregated so far (``topovln.train.samples.aggregate``), so every
+   iteration, the offline expert data included, keeps its share.
 3. ``offline_epochs`` (i = 0) or ``epochs`` epochs of AdamW on the whole aggregated buffer
    (0.5 CE(phi) + 0.5 MSE(rho) with rotation augmentation, ``ControllerLoss``).
 4. A short evaluation (success on fixed tasks in ``eval_scenes``), then a checkpoint.
 
 Resuming (same ``state_dir``) restarts at the iteration after the last checkpoint with the model,
-optimiser, RNG states and the buffer as they were then. Because every iteration writes a fixed
-number of samples, the slots a killed iteration wrote into are exactly those the resumed
-iteration rewrites, so nothing aggregated before the checkpoint that the schedule keeps is lost.
+optimiser, RNG states and the buffer as they were then. The reservoir's draws are seeded per
+(run seed, iteration), so the resumed iteration writes the slots the killed one wrote, with the
+same samples where collection repeats them; samples it had written elsewhere are valid labelled
+data and stay.
 
 Example:
     >>> cfg = DaggerConfig.preset("cpu")
@@ -52,10 +55,11 @@ from topovln.train.checkpoint import (
 )
 from topovln.train.collection import build_collection_policy, make_collector, task_envs
 from topovln.train.rollouts import EpisodeResult, run_episodes
-from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
+from topovln.train.samples import aggregate, frames_to_samples, make_buffer, sample_inputs
 from topovln.world.geometry import N_SECTORS
 
 log = logging.getLogger(__name__)
+RESERVOIR_STREAM = 17  # the reservoir's draws: seeded by (run seed, iteration, this)
 
 
 @dataclass(frozen=True)
@@ -96,7 +100,8 @@ class DaggerConfig:
     weight_decay: float = 1e-4
     """AdamW weight decay."""
     buffer_size: int = 48_000
-    """Most samples kept on disk (about 46 kB each at 32 x 96 panoramas); oldest overwritten."""
+    """Most samples kept on disk (about 46 kB each at 32 x 96 panoramas); beyond it, reservoir
+    sampling keeps a uniform share of every iteration."""
     eval_episodes: int = 3
     """Episodes per (house, task kind) of the per-iteration evaluation."""
     fresh_samples: int = 1024
@@ -238,7 +243,7 @@ def train_controller(
     )
     buffer = make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size)
     history: list[dict[str, float]] = []
-    start, frames_total = 0, 0
+    start, frames_total, offered = 0, 0, 0
 
     state = load_checkpoint(state_dir)
     if state is not None:
@@ -257,6 +262,7 @@ def train_controller(
                 state["buffer_len"],
             )
         start, frames_total, history = state["iteration"], state["frames"], state["history"]
+        offered = state.get("offered", state["buffer_len"])
         log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
     if start > config.iterations:
         return TrainResult(history, state_dir / CONTROLLER, len(buffer))
@@ -279,12 +285,13 @@ def train_controller(
 
             # Collect exactly `target` labelled samples with the current policy.
             target, added, frames, fresh = config.samples(iteration), 0, 0, []
+            reservoir = np.random.default_rng([seed, iteration, RESERVOIR_STREAM])
             t0 = time.perf_counter()
             while added < target:
                 batch = next(batches)
                 samples = frames_to_samples(batch, config.env.depth_scale, iteration)
                 samples = samples[: target - added]
-                buffer.extend(samples)
+                offered = aggregate(buffer, samples, config.buffer_size, offered, reservoir)
                 if sum(len(f) for f in fresh) < config.fresh_samples:
                     fresh.append(samples[: config.fresh_samples].clone())
                 added, frames = added + len(samples), frames + batch.numel()
@@ -294,9 +301,12 @@ def train_controller(
                 frames=frames,
                 frames_total=frames_total,
                 samples=added,
+                offered=offered,
                 buffer_len=len(buffer),
+                sample_bytes=_sample_bytes(samples),
                 collect_s=collect_s,
                 collect_fps=frames / collect_s,
+                **_buffer_shares(buffer, iteration),
             )
             if fresh:
                 record.update(_score(c_high, torch.cat(fresh)[: config.fresh_samples]))
@@ -336,6 +346,7 @@ def train_controller(
                     "loss_rng": loss_fn.generator.get_state(),
                     "torch_rng": torch.get_rng_state(),
                     "buffer_len": len(buffer),
+                    "offered": offered,
                 },
                 buffer,
             )
@@ -349,6 +360,18 @@ def train_controller(
         if not evaluation.is_closed:
             evaluation.close()
     return TrainResult(history, state_dir / CONTROLLER, len(buffer))
+
+
+def _sample_bytes(samples: TensorDictBase) -> int:
+    """Bytes one stored sample takes in the buffer."""
+    return int(samples[:1].bytes())
+
+
+def _buffer_shares(buffer: ReplayBuffer, last: int) -> dict[str, float]:
+    """The share of the buffer's samples from each iteration 0..last."""
+    its = buffer.storage[: len(buffer)].get("iteration")
+    counts = torch.bincount(its.reshape(-1), minlength=last + 1)
+    return {f"buffer_share_it{i}": float(c) / len(buffer) for i, c in enumerate(counts.tolist())}
 
 
 def _train_epochs(

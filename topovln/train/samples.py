@@ -10,12 +10,15 @@ is the same sample again; about half of the expert's frames are turns.
 
 Panoramas are stored compactly: RGB as uint8 and depth as float16 already divided by the depth
 scale (what the encoder reads), about ``3 * H * W * 5`` bytes a sample (46 kB at 32 x 96,
-184 kB at 64 x 192). The buffer is a TorchRL ``ReplayBuffer`` over ``LazyMemmapStorage`` on disk;
-once it holds ``max_size`` samples, new ones overwrite the oldest (round-robin writer).
+184 kB at 64 x 192). The buffer is a TorchRL ``ReplayBuffer`` over ``LazyMemmapStorage`` on disk,
+filled by :func:`aggregate`: appended while there is room, then by reservoir sampling, so a
+bounded buffer stays a uniform sample of everything DAgger aggregated (every iteration keeps a
+share proportional to its size, the offline expert data included) instead of losing the oldest.
 
 Example:
     >>> buffer = make_buffer(run_dir / "buffer", max_size=40_000, batch_size=64)
-    >>> buffer.extend(frames_to_samples(collector_batch, depth_scale=15.0, iteration=0))
+    >>> samples = frames_to_samples(collector_batch, depth_scale=15.0, iteration=0)
+    >>> offered = aggregate(buffer, samples, 40_000, offered=0, rng=np.random.default_rng(0))
     >>> o_prev, o_curr, o_k, phi, rho = sample_inputs(buffer.sample())
 """
 
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, ReplayBuffer
@@ -116,3 +120,35 @@ def make_buffer(path: str | Path, max_size: int, batch_size: int) -> ReplayBuffe
         sampler=SamplerWithoutReplacement(drop_last=True),
         batch_size=batch_size,
     )
+
+
+def aggregate(
+    buffer: ReplayBuffer,
+    samples: TensorDictBase,
+    capacity: int,
+    offered: int,
+    rng: np.random.Generator,
+) -> int:
+    """Add ``samples`` to ``buffer`` (at most ``capacity`` samples) after ``offered`` earlier
+    ones; returns the new number offered.
+
+    While there is room they are appended. Once the buffer is full, the t-th sample ever
+    offered replaces a uniformly drawn slot with probability capacity / t and is dropped
+    otherwise (reservoir sampling, Vitter's algorithm R): the buffer is a uniform sample of all
+    offered samples. The draws come from ``rng``, so an iteration redone with the same seed and
+    samples writes the same slots.
+    """
+    room = max(capacity - len(buffer), 0)
+    head, tail = samples[:room], samples[room:]
+    if len(head):
+        buffer.extend(head)
+    if len(tail):
+        t = offered + room + np.arange(1, len(tail) + 1)
+        slot = np.floor(rng.random(len(tail)) * t).astype(np.int64)
+        kept = np.flatnonzero(slot < capacity)
+        # Of two samples drawn to one slot the later wins, as in the sequential algorithm.
+        slots, last = np.unique(slot[kept][::-1], return_index=True)
+        rows = kept[::-1][last]
+        if len(rows):
+            buffer.storage.set(torch.from_numpy(slots), tail[torch.from_numpy(rows)])
+    return offered + len(samples)
