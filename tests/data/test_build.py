@@ -145,8 +145,9 @@ def test_node_paths_are_map_paths(tiny, tiny_maps):
 
 
 def test_same_seed_same_bytes_other_seed_other_episodes(tiny, tmp_path):
+    # Built again in two processes: the same files, byte for byte.
     config, out, card = tiny
-    again = build_dataset(config, tmp_path / "again", seed=3)
+    again = build_dataset(config, tmp_path / "again", seed=3, workers=2)
     assert again["timing"]["maps_built"] == 0  # maps came from the cache
     files = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
     assert files == sorted(
@@ -156,6 +157,7 @@ def test_same_seed_same_bytes_other_seed_other_episodes(tiny, tmp_path):
         if rel.name != "card.json":
             assert (out / rel).read_bytes() == (tmp_path / "again" / rel).read_bytes(), rel
     assert {**card, "timing": None} == {**again, "timing": None}
+    assert again["timing"]["workers"] == 2
     other = build_dataset(config, tmp_path / "other", seed=4)
     assert other["timing"]["maps_built"] == 0
     assert load_split(tmp_path / "other", "train")[0] != load_split(out, "train")[0]

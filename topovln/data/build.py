@@ -18,8 +18,11 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import json
+import multiprocessing
 import time
+from concurrent.futures import ProcessPoolExecutor
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -132,38 +135,63 @@ class _HouseBuilder:
         return out
 
 
+def _draw_house(
+    config: DatasetConfig, house_seed: int, counts: tuple[tuple[str, int], ...], seed: int, out: Path
+) -> tuple[dict[str, list[_Path]], float, int]:
+    """One house: saved, its maps built (or read from the store) and ``counts`` paths drawn per
+    split; with the seconds spent on maps and the number of maps built. Each house draws from
+    its own seeds, so houses can be built in any order, in any process."""
+    house = generate_house(house_seed, config.house)
+    sid = scene_id(house_seed)
+    save_scene(out, sid, house)
+    store = config.map_store()
+    t = time.perf_counter()
+    maps = store.get(house, sid, config.maps_seed)
+    maps_s = time.perf_counter() - t
+    builder = _HouseBuilder(config, house, sid, maps)
+    return {split: builder.paths(split, n, seed) for split, n in counts}, maps_s, store.built
+
+
 def build_dataset(
     config: DatasetConfig,
     out: str | Path,
     seed: int = 0,
     progress: Progress | None = None,
+    workers: int = 1,
 ) -> dict[str, Any]:
     """Build the dataset described by ``config`` into folder ``out``; returns the card.
 
     ``progress(iterable, desc, total)`` may wrap the loop over houses (a progress bar).
+    ``workers`` > 1 builds houses in that many spawned processes (the same dataset).
     """
     start = time.perf_counter()
     if seed < 0:
         raise ValueError(f"seed={seed}: expected an int >= 0")
+    if workers < 1:
+        raise ValueError(f"workers={workers}: expected an int >= 1")
     out = Path(out)
     _prepare(out)
-    store = config.map_store()
-    maps_time = 0.0
-    drawn: dict[str, list[_Path]] = {s: [] for s in SPLITS}
-    houses = _houses(config)
     index = {s: {h: i for i, h in enumerate(config.house_seeds(s))} for s in SPLITS}
-    loop = progress(houses, "dataset houses", len(houses)) if progress else houses
-    for house_seed, splits in loop:
-        house = generate_house(house_seed, config.house)
-        sid = scene_id(house_seed)
-        save_scene(out, sid, house)
-        t = time.perf_counter()
-        maps = store.get(house, sid, config.maps_seed)
-        maps_time += time.perf_counter() - t
-        builder = _HouseBuilder(config, house, sid, maps)
-        for split in splits:
-            n = config.paths_per_house(split)[index[split][house_seed]]
-            drawn[split] += builder.paths(split, n, seed)
+    jobs = [
+        (house_seed, tuple((s, config.paths_per_house(s)[index[s][house_seed]]) for s in splits))
+        for house_seed, splits in _houses(config)
+    ]
+    with contextlib.ExitStack() as stack:
+        if workers > 1:
+            pool = stack.enter_context(
+                ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            )
+            futures = [pool.submit(_draw_house, config, h, c, seed, out) for h, c in jobs]
+            results: Iterable = (f.result() for f in futures)  # in house order
+        else:
+            results = (_draw_house(config, h, c, seed, out) for h, c in jobs)
+        loop = progress(results, "dataset houses", len(jobs)) if progress else results
+        drawn: dict[str, list[_Path]] = {s: [] for s in SPLITS}
+        maps_time, maps_built = 0.0, 0
+        for paths, maps_s, built in loop:
+            for split, items in paths.items():
+                drawn[split] += items
+            maps_time, maps_built = maps_time + maps_s, maps_built + built
 
     vocab = Vocab.build(ins.text for p in drawn["train"] for ins in p.instructions)
     episode_id = trajectory_id = 0
@@ -213,7 +241,8 @@ def build_dataset(
     card["timing"] = {
         "build_s": round(time.perf_counter() - start, 1),
         "maps_s": round(maps_time, 1),
-        "maps_built": store.built,
+        "maps_built": maps_built,
+        "workers": workers,
     }
     atomic_write_text(card_file(out), json.dumps(card, indent=1) + "\n")
     return card

@@ -25,14 +25,18 @@ class DatasetJobConfig:
     Fields:
         out: dataset folder (new, empty, or an earlier build's, which is replaced).
         dataset: what is built (DatasetConfig; its preset is the recipe's ``preset``).
+        workers: processes building houses in parallel (the dataset does not depend on it).
     """
 
     out: str = "data/topovln-cpu"
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    workers: int = 1
 
     def __post_init__(self) -> None:
         if not self.out:
             raise ValueError("out: expected a folder path, got ''")
+        if self.workers < 1:
+            raise ValueError(f"workers={self.workers}: expected an int >= 1")
 
     @classmethod
     def preset(cls, name: str) -> DatasetJobConfig:
@@ -56,7 +60,7 @@ def card_metrics(card: dict) -> dict[str, float]:
 @register_job("dataset", config=DatasetJobConfig)
 def run_dataset(recipe: Recipe[DatasetJobConfig], run: Run) -> dict:
     cfg = recipe.config
-    card = build_dataset(cfg.dataset, cfg.out, recipe.seed, progress)
+    card = build_dataset(cfg.dataset, cfg.out, recipe.seed, progress, cfg.workers)
     metrics = card_metrics(card)
     run.log_scalars(metrics, step=0)
     atomic_write_text(run.dir / "card.json", card_file(cfg.out).read_text(encoding="utf-8"))
