@@ -88,6 +88,11 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp
     assert train_controller(cfg, tmp_path, seed=0).history == result.history
 
 
+def test_an_unknown_device_is_an_error(tiny_dagger):
+    with pytest.raises(ValueError, match="DaggerConfig.device='gpu0'"):
+        replace(tiny_dagger, device="gpu0")
+
+
 def test_more_train_houses_than_collector_envs_is_an_error():
     base = DaggerConfig.preset("cpu")  # 2 workers x 3 envs
     assert replace(base, train_scenes=tuple(range(6))).train_scenes == tuple(range(6))

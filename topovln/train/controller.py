@@ -30,6 +30,7 @@ Example:
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from collections.abc import Callable
@@ -109,6 +110,9 @@ class DaggerConfig:
     torch_threads: int = 1
     """Torch threads of the training process (collector workers use one each). On a shared
     2-core machine one thread trains ~10x faster than two (measured: 258 vs 27 samples/s)."""
+    device: str = "cpu"
+    """Where C_high trains ("cpu", "cuda", ...). Collection and evaluation run a CPU copy,
+    refreshed after each iteration's training."""
 
     def __post_init__(self) -> None:
         ctrl, pano = self.controller, self.env.nav.sim.pano
@@ -154,6 +158,13 @@ class DaggerConfig:
                 f"DaggerConfig.frames_per_batch={self.frames_per_batch} must be divisible by "
                 f"workers={self.workers}"
             )
+        try:
+            torch.device(self.device)
+        except RuntimeError as e:
+            raise ValueError(
+                f"DaggerConfig.device={self.device!r}: expected a torch device such as 'cpu' or "
+                "'cuda'"
+            ) from e
         if not 0 < self.beta_decay <= 1:
             raise ValueError(f"DaggerConfig.beta_decay={self.beta_decay!r}: must be in (0, 1]")
         if not self.lr > 0 or self.weight_decay < 0:
@@ -236,10 +247,12 @@ def train_controller(
     state_dir = Path(state_dir)
     state_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.torch_threads)
-    c_high = HighLevelController(config.controller)
-    loss_fn = ControllerLoss(c_high, config.controller)
+    c_high = HighLevelController(config.controller)  # what collects and is evaluated (CPU)
+    device = torch.device(config.device)
+    learner = c_high if device.type == "cpu" else copy.deepcopy(c_high).to(device)
+    loss_fn = ControllerLoss(learner, config.controller)
     optimiser = torch.optim.AdamW(
-        c_high.parameters(), lr=config.lr, weight_decay=config.weight_decay
+        learner.parameters(), lr=config.lr, weight_decay=config.weight_decay
     )
     buffer = make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size)
     history: list[dict[str, float]] = []
@@ -248,6 +261,7 @@ def train_controller(
     state = load_checkpoint(state_dir)
     if state is not None:
         c_high.load_state_dict(state["model"])
+        learner.load_state_dict(state["model"])
         optimiser.load_state_dict(state["optimizer"])
         loss_fn.generator.set_state(state["loss_rng"])
         torch.set_rng_state(state["torch_rng"])
@@ -314,7 +328,9 @@ def train_controller(
             # Train on the whole aggregated buffer.
             epochs = config.offline_epochs if iteration == 0 else config.epochs
             t0 = time.perf_counter()
-            record.update(_train_epochs(c_high, loss_fn, optimiser, buffer, epochs))
+            record.update(_train_epochs(learner, loss_fn, optimiser, buffer, epochs))
+            if learner is not c_high:
+                c_high.load_state_dict(learner.state_dict())
             train_s = time.perf_counter() - t0
             record.update(train_s=train_s)
 
@@ -383,11 +399,12 @@ def _train_epochs(
 ) -> dict[str, float]:
     """``epochs`` passes over the buffer; mean losses and metrics, and samples/s."""
     c_high.train()
+    device = next(c_high.parameters()).device
     steps = epochs * (len(buffer) // buffer.batch_size)
     sums: dict[str, float] = {}
     t0 = time.perf_counter()
     for _ in range(steps):
-        out = loss_fn(*sample_inputs(buffer.sample()))
+        out = loss_fn(*(t.to(device) for t in sample_inputs(buffer.sample())))
         optimiser.zero_grad(set_to_none=True)
         out["loss"].backward()
         optimiser.step()
