@@ -21,6 +21,7 @@ BENCHES: dict[str, tuple[str, str]] = {
         "topovln.bench.controller:bench_controller",
         "DAgger collection frames/s (1 and 2 workers), C_high train samples/s",
     ),
+    "vln": ("topovln.bench.vln:bench_vln", "VLN evaluation: env steps/s, policy ms, agent steps/s"),
 }
 
 
@@ -32,6 +33,9 @@ def add(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", default="data/topovln-cpu", help="dataset folder (planner)")
     parser.add_argument("--maps-cache", default="cache/maps", help="map store (planner)")
     parser.add_argument("--device", default="cpu", help="torch device (planner), e.g. cuda")
+    parser.add_argument(
+        "--controller", default="models/controller/cpu.pt", help="controller file (vln)"
+    )
     parser.set_defaults(handler=run)
 
 
@@ -47,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
         "data": args.data,
         "maps_cache": args.maps_cache,
         "device": args.device,
+        "controller": args.controller,
     }
     names = inspect.signature(bench).parameters
     report = bench(**{k: v for k, v in options.items() if k in names})

@@ -5,7 +5,7 @@ Collection runs the real collection policy (controller + DAgger mixing at beta 0
 C_high weights) in ``PlanFollowEnv`` with expert labels, through ``MultiSyncCollector``; the
 first batch of each collector (process start, shader compilation, first resets) is timed
 separately as ``startup_s``. Training runs ``ControllerLoss`` + AdamW on samples made from the
-collected frames.
+collected frames; ``sample_bytes`` is what one of them takes in the replay buffer.
 """
 
 from __future__ import annotations
@@ -96,4 +96,5 @@ def _train_rate(cfg: DaggerConfig, samples, steps: int) -> dict:
         "train_batch_size": buffer.batch_size,
         "train_threads": cfg.torch_threads,
         "samples_collected": len(samples),
+        "sample_bytes": int(samples[:1].bytes()),
     }
