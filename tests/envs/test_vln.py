@@ -111,7 +111,7 @@ def test_eval_shares_cover_every_episode_once(vln_setup, workers):
 
 
 def test_exactly_once_across_two_parallel_workers(vln_setup):
-    from topovln.evaluate.vln import _call, rollout_episodes
+    from topovln.evaluate.vln import call_workers, rollout_episodes
     from topovln.policies.registry import (
         AgentContext,
         ControllerSpec,
@@ -135,7 +135,7 @@ def test_exactly_once_across_two_parallel_workers(vln_setup):
     ]
     env = ParallelEnv(2, makers)
     try:
-        n = _call(env, "num_episodes")[0]
+        n = call_workers(env, "num_episodes")[0]
         runs = rollout_episodes(env, policy, [episodes_of_worker(n, w, 2) for w in (0, 1)])
     finally:
         env.close()

@@ -12,11 +12,12 @@ Observations (topovln.keys): the panorama ``("obs", ...)``; the map ``("map", ..
 ``("map", "id")``; ``("instr", ...)``; ``("plan", "start")``. The node panoramas are not
 observations: a policy gathers those of its plan from a ``NodePanoramaBank`` of the same map
 store by ``("map", "id")`` (``DatasetMaps.panorama_bank``), instead of the env copying every
-node's panorama at every step. The plan
-state ``("plan", "nodes" | "length" | "k")`` and ``("ctrl", "phi_prev")`` is the policy's: the
-env declares it in its state spec, starts it empty (length 0: not planned yet; k 1;
-phi_prev -1) and copies it from each step's input, so a planner that runs once per episode and
-a controller that advances along the plan both find their state in the next step.
+node's panorama at every step.
+
+The plan state ``("plan", "nodes" | "length" | "k")`` and ``("ctrl", "phi_prev")`` is the
+policy's: the env declares it in its state spec, starts it empty (length 0: not planned yet;
+k 1; phi_prev -1) and copies it from each step's input, so a planner that runs once per episode
+and a controller that advances along the plan both find their state in the next step.
 
 Privileged (metrics and oracles only, never a policy input): ``("state", ...)``,
 ``("task", ...)`` (scene, goal, the episode's ground-truth node path ``gt_nodes``, its index in
@@ -36,7 +37,7 @@ Example:
     >>> env = VLNEnv(VLNEnvConfig(split="val_unseen", map_kind="ag"), dataset_config)
     >>> td = env.reset()
     >>> td["map", "node_feat"].shape, td["plan", "length"]   # doctest: +SKIP
-    (torch.Size([97, 256]), tensor([0]))
+    (torch.Size([97, 128]), tensor([0]))
 """
 
 from __future__ import annotations

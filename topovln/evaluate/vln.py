@@ -541,10 +541,10 @@ def _run_agents(
         env_cfg = env_config(config, group_needs, kind, split, tuple(episodes))
         env = make_env(env_cfg, source.config, workers, config.backend)
         try:
-            n = _call(env, "num_episodes")[0]
+            n = call_workers(env, "num_episodes")[0]
             shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
             for i in members:
-                _call(env, "restart_episodes")
+                call_workers(env, "restart_episodes")
                 bank = agent_bank(source, agents[i], kind, scenes, env_cfg)
                 policy = build_vln_policy(
                     agents[i].planner.module, agents[i].controller.module, bank
@@ -556,7 +556,7 @@ def _run_agents(
     return out
 
 
-def _call(env: SerialEnv | ParallelEnv, method: str) -> list[Any]:
+def call_workers(env: SerialEnv | ParallelEnv, method: str) -> list[Any]:
     """Call a method of every VLNEnv worker (ParallelEnv dispatches to its processes)."""
     if env.is_closed:
         env.start()
