@@ -4,15 +4,19 @@ Batches are the train split of ``--data`` (both map kinds, the dataset's own map
 instructions; node features are random of the preset's width: their values do not change the
 cost). Everything is measured in this one process, on ``--device`` with torch's thread count:
 
-- ``matmul_gflops``: the fp32 rate of a 1024 x 1024 matmul, so that runs on different machines
-  compare (``*_per_gflop`` divide throughputs by it);
+- ``matmul_gflops``: the fp32 rate of a 1024 x 1024 matmul (before and after the training
+  measurements, averaged), so that runs on different machines compare (``*_per_gflop`` divide
+  throughputs by it);
 - ``cmtp_train_episodes_per_s``: CMTP training as the preset trains it
   (``PlannerTrainConfig.preset``: plan steps sampled per path, bucketed batches, the planner
   preset's attention dropout), forward + backward + AdamW, batch 16;
 - ``cmtp_exact_train_episodes_per_s``: every plan step of every path, unbucketed batches,
   attention dropout 0.1 (exact teacher forcing as the paper trains), and ``cmtp_speedup``, the
   ratio of the two;
-- ``gnn_train_episodes_per_s``: the GNN baseline (one goal prediction per episode);
+- ``gnn_train_episodes_per_s``: the GNN baseline (one goal prediction per episode), on the
+  preset's bucketed batches;
+
+The three trainings alternate step by step, so their ratios hold on a shared machine.
 - ``pad_fraction``: the padded share of the map tokens the attention sees in the preset's
   batches (each plan step of a sample carries its batch's largest map), and
   ``pad_fraction_unbucketed``;
@@ -22,8 +26,7 @@ cost). Everything is measured in this one process, on ``--device`` with torch's 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -70,34 +73,49 @@ def real_batches_data(source: DatasetMaps, feat_dim: int, seed: int) -> PlannerD
     return PlannerData(samples, maps, grids, skipped)
 
 
-def _train_rate(
-    cfg: PlannerConfig,
+@dataclass
+class _Trainer:
+    """One training setting under measurement: model, optimiser, its batches, time spent."""
+
+    model: torch.nn.Module
+    opt: torch.optim.Optimizer
+    batches: list
+    prefixes: int
+    elapsed: float = 0.0
+    episodes: int = 0
+
+
+def _train_rates(
+    settings: dict[str, tuple[PlannerConfig, int, int]],
     data: PlannerData,
     device: torch.device,
     batches: int,
-    pool: int,
-    prefixes: int,
     seed: int,
-) -> float:
-    """Training episodes/s over ``batches`` batches (after one warm-up batch)."""
-    torch.manual_seed(seed)
-    model = build_planner(cfg, seed).to(device).train()
-    opt = torch.optim.AdamW(param_groups(model, 0.01), lr=1e-4)
-    run = [b for _, b in data.batches(BATCH, np.random.default_rng(seed), pool)][: batches + 1]
-    episodes, elapsed = 0, 0.0
-    for i, batch in enumerate(run):
-        batch = batch.to(device)
-        _sync(device)
-        start = time.perf_counter()
-        out = model.forward_teacher_forced(batch, prefixes)
-        opt.zero_grad()
-        out.loss.backward()
-        opt.step()
-        _sync(device)
-        if i:  # batch 0 warms up (allocations, first kernels)
-            elapsed += time.perf_counter() - start
-            episodes += batch.batch_size[0]
-    return episodes / elapsed
+) -> dict[str, float]:
+    """Training episodes/s of each setting (config, bucket pool, prefixes per path). Steps of
+    the settings alternate, so a load change on a shared machine hits them all alike; the first
+    step of each warms up (allocations, first kernels) and is not timed."""
+    trainers = {}
+    for name, (cfg, pool, prefixes) in settings.items():
+        torch.manual_seed(seed)
+        model = build_planner(cfg, seed).to(device).train()
+        opt = torch.optim.AdamW(param_groups(model, 0.01), lr=1e-4)
+        run = [b for _, b in data.batches(BATCH, np.random.default_rng(seed), pool)]
+        trainers[name] = _Trainer(model, opt, run[: batches + 1], prefixes)
+    for i in range(batches + 1):
+        for t in trainers.values():
+            batch = t.batches[i % len(t.batches)].to(device)
+            _sync(device)
+            start = time.perf_counter()
+            out = t.model.forward_teacher_forced(batch, t.prefixes)
+            t.opt.zero_grad()
+            out.loss.backward()
+            t.opt.step()
+            _sync(device)
+            if i:
+                t.elapsed += time.perf_counter() - start
+                t.episodes += batch.batch_size[0]
+    return {name: t.episodes / t.elapsed for name, t in trainers.items()}
 
 
 def _decode_ms_per_step(
@@ -132,9 +150,19 @@ def bench_planner(
     plain = [r for r, _ in samples.batches(BATCH, np.random.default_rng(seed))]
     exact = replace(cfg, attention_dropout=0.1)
     gflops = matmul_gflops(dev)
-    fast = _train_rate(cfg, samples, dev, batches, train.bucket_pool, train.prefixes_per_path, seed)
-    slow = _train_rate(exact, samples, dev, batches, 0, 0, seed)
-    gnn = _train_rate(replace(cfg, variant="gnn"), samples, dev, batches, 0, 0, seed)
+    rates = _train_rates(
+        {
+            "fast": (cfg, train.bucket_pool, train.prefixes_per_path),
+            "exact": (exact, 0, 0),
+            "gnn": (replace(cfg, variant="gnn"), train.bucket_pool, 0),
+        },
+        samples,
+        dev,
+        batches,
+        seed,
+    )
+    fast, slow, gnn = rates["fast"], rates["exact"], rates["gnn"]
+    gflops = (gflops + matmul_gflops(dev)) / 2  # before and after: the load may have changed
     out = {
         "device": str(dev),
         "preset": preset,
