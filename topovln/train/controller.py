@@ -180,9 +180,10 @@ class DaggerConfig:
     @classmethod
     def preset(cls, name: str) -> DaggerConfig:
         """ "cpu": 32 x 96 panoramas, six houses, ~24k offline samples and three DAgger
-        iterations, sized for two CPU cores (< 45 min); "paper": the paper's C_high, 144 x 576
-        panoramas and 2M offline samples (about 1.2 MB a sample on disk: size buffer_size to
-        the disk)."""
+        iterations, sized for two CPU cores (< 45 min); the buffer holds every sample. "paper":
+        the paper's C_high, 144 x 576 panoramas, 2M offline samples and 10 x 100k aggregated
+        (about 1.2 MB a sample on disk: size buffer_size to the disk); its 500k slots keep a
+        uniform reservoir of the 3M (the offline expert data about two thirds of it)."""
         # A blocked FORWARD slides along the obstacle, as in VLN-CE (Habitat's allow_sliding).
         # Without it a blocked step leaves the observation unchanged, so a deterministic
         # controller repeats it until the step limit (measured: ~230 of 260 steps collisions).
