@@ -614,9 +614,7 @@ def test_sampled_prefixes_are_a_subset_of_the_exact_steps(variant: str) -> None:
     assert (sampled.step_mask <= exact.step_mask).all()
     assert sampled.step_mask.sum(1).tolist() == exact.step_mask.sum(1).clamp(max=2).tolist()
     rows, steps = sampled.step_mask.nonzero().unbind(1)
-    torch.testing.assert_close(
-        sampled.node_logits[rows, steps], exact.node_logits[rows, steps]
-    )
+    torch.testing.assert_close(sampled.node_logits[rows, steps], exact.node_logits[rows, steps])
     assert torch.equal(sampled.target[rows, steps], exact.target[rows, steps])
     # As many prefixes as the longest path: every step, as without sampling.
     all_steps = model.forward_teacher_forced(td, prefixes=exact.step_mask.shape[1])

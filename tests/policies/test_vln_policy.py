@@ -67,7 +67,8 @@ def test_a_plan_longer_than_the_carried_axis_is_an_error():
 
 def fake_map(n: int, value: float) -> TopoMap:
     """A map of ``n`` nodes whose node ``i`` panorama has RGB (value + i) and depth 1 m."""
-    rgb = np.ones((n, 2, 4, 3), np.uint8) * (value + np.arange(n, dtype=np.uint8))[:, None, None, None]
+    shade = (value + np.arange(n, dtype=np.uint8))[:, None, None, None]
+    rgb = np.ones((n, 2, 4, 3), np.uint8) * shade
     g = nx.path_graph(n)
     for i in g:
         g.nodes[i]["pos"] = (float(i), 0.0)

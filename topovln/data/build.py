@@ -22,8 +22,8 @@ import contextlib
 import json
 import multiprocessing
 import time
-from concurrent.futures import ProcessPoolExecutor
 from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TypeVar
@@ -136,7 +136,11 @@ class _HouseBuilder:
 
 
 def _draw_house(
-    config: DatasetConfig, house_seed: int, counts: tuple[tuple[str, int], ...], seed: int, out: Path
+    config: DatasetConfig,
+    house_seed: int,
+    counts: tuple[tuple[str, int], ...],
+    seed: int,
+    out: Path,
 ) -> tuple[dict[str, list[_Path]], float, int]:
     """One house: saved, its maps built (or read from the store) and ``counts`` paths drawn per
     split; with the seconds spent on maps and the number of maps built. Each house draws from

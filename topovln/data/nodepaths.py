@@ -2,13 +2,13 @@
 ground truth trajectory positions with the closest nodes in the topological maps").
 
 The reference path is resampled every ``step`` metres and each point replaced by its closest
-node by geodesic distance on the house's ``NavGrid`` (a Euclidean-closest node can stand behind a
-wall, metres of walking away: a path ending there would stop out of the goal's reach); repeats of a node in a row are merged; where two consecutive nodes are not
-joined by an edge, the map's shortest path between them (by edge length) is inserted; loops are
-then erased (a node met again cuts the nodes since its first visit), so the result is a simple
-path along edges of the map. An episode whose start or goal is farther than ``max_snap`` geodesic
-metres from its closest node is discarded for that map (paper: 2 m), as is one whose nodes the map does
-not connect.
+node by geodesic distance on the house's ``NavGrid`` (a Euclidean-closest node can stand behind
+a wall, metres of walking away: a path ending there would stop out of the goal's reach); repeats
+of a node in a row are merged; where two consecutive nodes are not joined by an edge, the map's
+shortest path between them (by edge length) is inserted; loops are then erased (a node met again
+cuts the nodes since its first visit), so the result is a simple path along edges of the map.
+An episode whose start or goal is farther than ``max_snap`` geodesic metres from its closest
+node is discarded for that map (paper: 2 m), as is one whose nodes the map does not connect.
 
 Example:
     >>> matcher = NodePathMatcher(topo.positions, topo.graph(), grid)    # doctest: +SKIP
@@ -60,11 +60,9 @@ class NodePathMatcher:
         (inf where no node is reachable)."""
         if self._fields is None:
             self._fields = self.grid.distance_fields(self.positions)
-        cells = self.grid.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2))
-        cells = np.clip(cells, 0, np.array(self.grid.shape) - 1)
-        d = self._fields[:, cells[:, 0], cells[:, 1]]  # [N, M]
+        d = self.grid.field_values(self._fields, points)  # [N, M]
         idx = np.argmin(d, axis=0)
-        return idx, d[idx, np.arange(len(cells))]
+        return idx, d[idx, np.arange(d.shape[1])]
 
     def match(
         self, path: np.ndarray, max_snap: float, step: float

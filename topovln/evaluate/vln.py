@@ -404,14 +404,23 @@ def env_config(
 
 
 def agent_bank(
-    source: DatasetMaps, agent: Agent, kind: str, scenes: Sequence[str], env: VLNEnvConfig
+    source: DatasetMaps,
+    agent: Agent,
+    kind: str,
+    scenes: Sequence[str],
+    env: VLNEnvConfig,
+    cache: dict | None = None,
 ) -> NodePanoramaBank:
     """The node panoramas the agent's controller reads (its size and depth scale; an oracle
-    controller's: the observation size, depth / 15 m)."""
+    controller's: the observation size, depth / 15 m); ``cache`` keeps one bank per (size,
+    depth scale) for the agents that share an env."""
     pano = env.nav.sim.pano
     size = agent.controller.pano_size or (pano.height, pano.width)
     depth_scale = agent.controller.depth_scale or DEFAULT_DEPTH_SCALE
-    return source.panorama_bank(scenes, kind, depth_scale, size)
+    cache = {} if cache is None else cache
+    if (size, depth_scale) not in cache:
+        cache[size, depth_scale] = source.panorama_bank(scenes, kind, depth_scale, size)
+    return cache[size, depth_scale]
 
 
 def make_env(
@@ -543,9 +552,10 @@ def _run_agents(
         try:
             n = call_workers(env, "num_episodes")[0]
             shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
+            banks: dict = {}
             for i in members:
                 call_workers(env, "restart_episodes")
-                bank = agent_bank(source, agents[i], kind, scenes, env_cfg)
+                bank = agent_bank(source, agents[i], kind, scenes, env_cfg, banks)
                 policy = build_vln_policy(
                     agents[i].planner.module, agents[i].controller.module, bank
                 )

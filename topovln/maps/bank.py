@@ -33,12 +33,12 @@ class NodePanoramaBank:
             raise ValueError("NodePanoramaBank: no maps")
         self.ids = sorted(int(i) for i in maps)
         panos = [maps[i].node_pano(depth_scale, size) for i in self.ids]
-        counts = np.array([len(p) for p in panos])
-        self.offsets = dict(zip(self.ids, np.concatenate([[0], np.cumsum(counts)[:-1]]).tolist()))
-        self.counts = dict(zip(self.ids, counts.tolist()))
+        counts = [len(p) for p in panos]
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).tolist()
+        self.offsets = dict(zip(self.ids, starts, strict=True))
+        self.counts = dict(zip(self.ids, counts, strict=True))
         # One zero row at the end: what a padded (-1) node reads.
         self.pano = torch.from_numpy(np.concatenate([*panos, np.zeros_like(panos[0][:1])]))
-        self.depth_scale, self.size = float(depth_scale), tuple(self.pano.shape[1:3])
 
     def rows(self, map_ids: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
         """Bank rows of ``nodes`` [..., K] in maps ``map_ids`` [...] (or [..., 1]); -1 nodes

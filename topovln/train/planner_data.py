@@ -195,7 +195,8 @@ class PlannerData:
         order = rng.permutation(len(self)) if rng is not None else np.arange(len(self))
         if pool:
             size = np.array([self.maps[s.map_key].topo.num_nodes for s in self.samples])
-            chunks = [order[i : i + pool * batch_size] for i in range(0, len(order), pool * batch_size)]
+            run = pool * batch_size
+            chunks = [order[i : i + run] for i in range(0, len(order), run)]
             order = np.concatenate([c[np.argsort(size[c], kind="stable")] for c in chunks])
         cuts = list(range(0, len(order), batch_size))
         if len(cuts) > 1 and len(order) - cuts[-1] == 1:
@@ -214,9 +215,9 @@ class PlannerData:
         real = padded = 0
         for rows in batches:
             nodes = np.array([self.topo(int(r)).num_nodes for r in rows])
-            weight = np.array([len(self.samples[int(r)].path) for r in rows]) if steps else 1
+            weight = np.array([len(self.samples[int(r)].path) if steps else 1 for r in rows])
             real += int((nodes * weight).sum())
-            padded += int((nodes.max() * np.ones_like(nodes) * weight).sum())
+            padded += int(nodes.max() * weight.sum())
         return 1.0 - real / padded if padded else 0.0
 
     def goal_distance(self, row: int, nodes: Sequence[int]) -> np.ndarray:

@@ -233,13 +233,18 @@ class NavGrid:
         i, j = self.to_cell(self.snap(goal))
         return int(i), int(j)
 
+    def _compute_field(self, goal_ij: tuple[int, int]) -> np.ndarray:
+        """Geodesic metres from every cell to cell ``goal_ij`` (inf off the free space)."""
+        if self._mcp is None:
+            self._mcp = MCP_Geometric(np.where(self.free, 1.0, np.inf), fully_connected=True)
+        cost, _ = self._mcp.find_costs([goal_ij])
+        field = cost * self.cell
+        field[~self.free] = np.inf
+        return field
+
     def _run(self, goal_ij: tuple[int, int]) -> np.ndarray:
         if self._goal != goal_ij:
-            if self._mcp is None:
-                self._mcp = MCP_Geometric(np.where(self.free, 1.0, np.inf), fully_connected=True)
-            cost, _ = self._mcp.find_costs([goal_ij])
-            field = cost * self.cell
-            field[~self.free] = np.inf
+            field = self._compute_field(goal_ij)
             field.flags.writeable = False
             self._goal, self._field = goal_ij, field
         return self._field
@@ -253,12 +258,19 @@ class NavGrid:
     def distance_fields(self, goals: np.ndarray) -> np.ndarray:
         """[N, H, W] float32: :meth:`distance_field` of each of the ``goals`` [N, 2] (the
         one-goal cache is left alone)."""
-        if self._mcp is None:
-            self._mcp = MCP_Geometric(np.where(self.free, 1.0, np.inf), fully_connected=True)
+        goals = np.asarray(goals, dtype=np.float64).reshape(-1, 2)
         out = np.empty((len(goals), *self.shape), dtype=np.float32)
-        for n, goal in enumerate(np.asarray(goals, dtype=np.float64).reshape(-1, 2)):
-            cost, _ = self._mcp.find_costs([self._goal_cell(goal)])
-            out[n] = np.where(self.free, cost * self.cell, np.inf)
+        for n, goal in enumerate(goals):
+            out[n] = self._compute_field(self._goal_cell(goal))
+        return out
+
+    def field_values(self, fields: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Values of ``fields`` [..., H, W] at the cells of ``points`` [M, 2]: [..., M], inf
+        for points off the grid."""
+        cells = self.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+        inside = (cells >= 0).all(1) & (cells < np.array(self.shape)).all(1)
+        out = np.full((*fields.shape[:-2], len(cells)), np.inf, dtype=np.float64)
+        out[..., inside] = fields[..., cells[inside, 0], cells[inside, 1]]
         return out
 
     def field_distances(
@@ -267,11 +279,7 @@ class NavGrid:
         """(distance-field values [N], clear [N]) of ``points`` to ``goal``: ``clear`` marks the
         values that are on the same side of ``radius`` as the exact geodesic (the field is at
         most ``FIELD_SLACK`` longer); compare the others with :meth:`geodesic_distance`."""
-        field = self.distance_field(goal)
-        cells = self.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2))
-        inside = (cells >= 0).all(1) & (cells < np.array(field.shape)).all(1)
-        out = np.full(len(cells), np.inf)
-        out[inside] = field[cells[inside, 0], cells[inside, 1]]
+        out = self.field_values(self.distance_field(goal), points)
         clear = (out < radius - FIELD_MARGIN) | (out > FIELD_SLACK * radius + FIELD_MARGIN)
         return out, clear
 

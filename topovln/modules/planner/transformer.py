@@ -239,9 +239,7 @@ class CrossModalEncoder(nn.Module):
     ):
         super().__init__()
         self.layers = nn.ModuleList(
-            CrossModalLayer(
-                d_model, n_heads, d_ff, dropout, i < n_layers - 1, attention_dropout
-            )
+            CrossModalLayer(d_model, n_heads, d_ff, dropout, i < n_layers - 1, attention_dropout)
             for i in range(n_layers)
         )
 
