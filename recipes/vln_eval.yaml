@@ -1,7 +1,9 @@
 # Table 3: the integrated agents, instruction -> plan -> controller -> STOP, on both map kinds and
-# both val splits (VLN-CE rules: STOP or 500 actions, success within 3 m, sliding along walls).
+# both val splits (VLN-CE rules: STOP or 500 actions, success within 3 m, sliding along walls),
+# beside VLN-CE's end-to-end agents (no map: they run once, on the first kind's episodes).
 # Train the parts first (planners: recipes/planner_*.yaml export models/planner/*.pt; the
-# controller: recipes/controller_dagger.yaml exports models/controller/cpu.pt), then:
+# controller: recipes/controller_dagger.yaml exports models/controller/cpu.pt; the end-to-end
+# agents: recipes/e2e_seq2seq.yaml, recipes/e2e_cma.yaml export models/e2e/*.pt), then:
 #   topovln run recipes/vln_eval.yaml
 #   topovln run recipes/vln_eval.yaml episodes=20 splits=[val_unseen]     # a quick look
 # The run directory gets results.json, table.md, predictions/ (VLN-CE leaderboard format),
@@ -22,6 +24,9 @@ agents:
     controller: {name: learned, checkpoint: models/controller/cpu.pt, sigma2: 3.0}
   - planner: {name: cmtp_r, checkpoint: models/planner/cmtp_r.pt}
     controller: {name: learned, checkpoint: models/controller/cpu.pt, sigma2: 3.0}
+  # End-to-end baselines (VLN-CE's Seq2Seq and CMA, encoders trained from scratch).
+  - policy: {name: seq2seq, checkpoint: models/e2e/seq2seq.pt}
+  - policy: {name: cma, checkpoint: models/e2e/cma.pt}
   # Diagnostics: the ground-truth node path and/or the plan expert.
   - planner: {name: shortest_path}
     controller: {name: learned, checkpoint: models/controller/cpu.pt, sigma2: 3.0}

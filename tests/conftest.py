@@ -124,15 +124,44 @@ def tiny_maps(tiny) -> dict:
     return maps
 
 
+def tiny_e2e_config(vocab_size: int, variant: str = "seq2seq"):
+    """A narrow end-to-end agent for the tiny dataset's 16 x 48 panoramas (16 x 12 views)."""
+    from topovln.modules.e2e import E2EConfig
+
+    return E2EConfig.preset(
+        "cpu",
+        variant=variant,
+        vocab_size=vocab_size,
+        pano_height=16,
+        pano_width=48,
+        rgb_channels=(8, 8),
+        depth_channels=(8, 8),
+        rgb_dim=16,
+        depth_dim=8,
+        hidden=32,
+        instr_hidden=16,
+        word_dim=16,
+        prev_action_dim=8,
+    )
+
+
+@pytest.fixture(scope="session")
+def make_tiny_e2e_config():
+    """``make_tiny_e2e_config(vocab_size, variant) -> E2EConfig`` for the tiny dataset."""
+    return tiny_e2e_config
+
+
 @pytest.fixture(scope="session")
 def vln_setup(tiny, tmp_path_factory) -> dict[str, Any]:
     """The tiny dataset with untrained agent parts: a cmtp planner checkpoint trained on "both"
     map kinds (pixel node features, computed into the feature cache) and a C_high for 16 x 48
-    panoramas. Keys: config (DatasetConfig), data, maps, feat, planner, controller, pano."""
+    panoramas and an untrained Seq2Seq agent for them. Keys: config (DatasetConfig), data, maps,
+    feat, planner, controller, e2e, pano."""
     from topovln.data.files import load_vocab
     from topovln.data.source import DatasetMaps
     from topovln.modules.controller import ControllerConfig, HighLevelController
     from topovln.modules.controller.checkpoint import save_controller
+    from topovln.modules.e2e import build_e2e_model, save_e2e
     from topovln.modules.features import FeatureConfig, build_extractor, map_features
     from topovln.modules.planner import PlannerConfig, build_planner
     from topovln.modules.planner.checkpoint import planner_state, save_planner_checkpoint
@@ -160,6 +189,10 @@ def vln_setup(tiny, tmp_path_factory) -> dict[str, Any]:
     save_planner_checkpoint(planner, state)
     ccfg = ControllerConfig.preset("cpu", pano_height=16, pano_width=48)
     controller = save_controller(root / "controller.pt", ccfg, HighLevelController(ccfg).eval())
+    ecfg = tiny_e2e_config(len(vocab.words))
+    e2e = save_e2e(
+        root / "seq2seq.pt", ecfg, build_e2e_model(ecfg).eval(), {"vocab_digest": vocab.digest}
+    )
     return {
         "config": config,
         "data": data,
@@ -168,6 +201,7 @@ def vln_setup(tiny, tmp_path_factory) -> dict[str, Any]:
         "digest": extractor.digest,
         "planner": planner,
         "controller": controller,
+        "e2e": e2e,
         "pano": (16, 48),
         "root": root,
     }

@@ -48,6 +48,11 @@ CTRL_PHI_BIASED = ("ctrl", "phi_biased")  # float32 [24], after the stubbornness
 CTRL_RHO = ("ctrl", "rho")  # float32 [1], C_high's distance to the subgoal (m)
 CTRL_PHI_PREV = ("ctrl", "phi_prev")  # int64 [1], argmax of the last biased phi (-1 at reset)
 
+# --- end-to-end agents' recurrent state (carried by the env: TensorDictPrimer) ----------------
+E2E_STATE = ("e2e", "state")  # float32 [S, hidden], GRU states (zeros at reset)
+E2E_PREV_ACTION = ("e2e", "prev_action")  # int64 [1], the last action taken (-1 at reset)
+E2E_LOGITS = ("e2e", "logits")  # float32 [4], action logits
+
 # --- expert labels computed from privileged state --------------------------------------------
 EXPERT_ACTION = ("expert", "action")  # int64 [], the expert follower's action
 EXPERT_PHI = ("expert", "phi")  # int64 [], waypoint sector (-1: plan finished)

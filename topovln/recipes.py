@@ -75,6 +75,7 @@ JOB_MODULES: dict[str, str] = {
     "controller_dagger": "topovln.jobs.controller",
     "vln_eval": "topovln.jobs.vln",
     "controller_eval": "topovln.jobs.controller",
+    "e2e_dagger": "topovln.jobs.e2e",
 }
 
 _REGISTRY: dict[str, Job] = {}

@@ -4,6 +4,7 @@ plan state, and eval sampling that runs every episode exactly once across worker
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -111,7 +112,7 @@ def test_eval_shares_cover_every_episode_once(vln_setup, workers):
 
 
 def test_exactly_once_across_two_parallel_workers(vln_setup):
-    from topovln.evaluate.vln import call_workers, rollout_episodes
+    from topovln.envs.rollout import call_workers, rollout_episodes
     from topovln.policies.registry import (
         AgentContext,
         ControllerSpec,
@@ -156,5 +157,53 @@ def test_a_serial_env_works_too(vln_setup):
     try:
         td = env.reset()
         assert td[keys.MAP_NODE_FEAT].shape[0] == 1
+    finally:
+        env.close()
+
+
+def test_expert_labels_lead_to_the_goal(vln_setup):
+    """With labels on, ("expert", "action") is the shortest-path follower's towards the goal:
+    executing it ends the episode by STOP within the goal radius."""
+    env = VLNEnv(env_config(vln_setup, feature_digest=None, labels=True), vln_setup["config"])
+    try:
+        check_env_specs(env)
+        td = env.reset()
+        for _ in range(env.vln_config.nav.max_steps):
+            td = env.step(td.set(keys.ACTION, td[keys.EXPERT_ACTION]))["next"]
+            if td[keys.DONE].item():
+                break
+        assert td[keys.TERMINATED].item() and td[keys.REWARD].item() == 1.0
+    finally:
+        env.close()
+
+
+def test_an_end_to_end_state_is_carried_and_reset_across_workers(vln_setup, make_tiny_e2e_config):
+    from torchrl.envs import TransformedEnv
+
+    from topovln.data.files import load_vocab
+    from topovln.modules.e2e import build_e2e_model
+    from topovln.policies.e2e import build_e2e_policy, e2e_state_primer
+
+    ecfg = make_tiny_e2e_config(len(load_vocab(vln_setup["data"]).words))
+    cfg = env_config(vln_setup, feature_digest=None)
+    cfg = replace(cfg, nav=replace(cfg.nav, max_steps=5))  # episodes end within the test
+    makers = [
+        functools.partial(VLNEnv, cfg, vln_setup["config"], worker=w, workers=2) for w in (0, 1)
+    ]
+    env = TransformedEnv(ParallelEnv(2, makers), e2e_state_primer(ecfg))
+    try:
+        check_env_specs(env)
+        policy = build_e2e_policy(ecfg, build_e2e_model(ecfg).eval())
+        td = env.reset()
+        assert (td[keys.E2E_STATE] == 0).all() and (td[keys.E2E_PREV_ACTION] == -1).all()
+        with torch.no_grad():
+            for _ in range(5):
+                td, td_next = env.step_and_maybe_reset(policy(td))
+                done = td["next", keys.DONE].reshape(-1)
+                carried = td_next[keys.E2E_STATE].flatten(1).abs().sum(-1) > 0
+                # Carried where the episode goes on, zeros and -1 where it was reset.
+                assert torch.equal(carried, ~done)
+                assert torch.equal(td_next[keys.E2E_PREV_ACTION].reshape(-1) == -1, done)
+                td = td_next
     finally:
         env.close()

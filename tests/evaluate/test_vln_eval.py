@@ -199,7 +199,10 @@ def bad_run(vln_setup, tmp_path, capsys, agents, **extra) -> str:
 
 
 def test_a_controller_file_given_as_the_planner(vln_setup, tmp_path, capsys):
-    agent = {"planner": {"name": "cmtp", "checkpoint": str(vln_setup["controller"])}}
+    agent = {
+        "planner": {"name": "cmtp", "checkpoint": str(vln_setup["controller"])},
+        "controller": {"name": "expert"},
+    }
     err = bad_run(vln_setup, tmp_path, capsys, [agent])
     assert "not a topovln planner checkpoint" in err
 
@@ -253,3 +256,47 @@ def test_navigate_an_unknown_episode(vln_setup, tmp_path, capsys):
     args += ["shortest_path", "--controller", "expert", "--out", str(tmp_path)]
     assert main(args) == 2
     assert "no episode with id 987654" in capsys.readouterr().err
+
+
+def test_an_end_to_end_agent_runs_once_without_a_map(vln_setup, tmp_path):
+    e2e = {"policy": {"name": "seq2seq", "checkpoint": str(vln_setup["e2e"])}}
+    oracle = {"planner": {"name": "shortest_path"}, "controller": {"name": "expert"}}
+    recipe = write_recipe(
+        vln_setup, tmp_path, [e2e, oracle], kinds=["ag", "predefined"], max_steps=40
+    )
+    assert main(["run", str(recipe)]) == 0
+    run = run_dir(tmp_path)
+    rows = json.loads((run / "results.json").read_text())
+    mine = [r for r in rows if r["agent"] == "Seq2Seq (end-to-end)"]
+    assert [r["map"] for r in mine] == ["ag"]  # it reads no map: one row per split
+    (row,) = mine
+    assert row["policy"] == "Seq2Seq" and row["planner"] is None and not row["uses_map"]
+    assert row["ps"] is None and row["cs"] is None and 0 <= row["sr"] <= 1
+    assert 1 <= row["steps"] <= 40 and row["episodes"] >= 1
+    assert {r["map"] for r in rows if r["uses_map"]} == {"ag", "predefined"}
+    table = (run / "table.md").read_text()
+    line = next(t for t in table.splitlines() if "Seq2Seq (end-to-end)" in t)
+    assert line.startswith("| AG |") and "| - | - |" in line
+    preds = json.loads((run / "predictions" / "seq2seq-end-to-end_ag_val_unseen.json").read_text())
+    assert len(preds) == row["episodes"]
+
+
+def test_a_controller_file_given_as_the_policy(vln_setup, tmp_path, capsys):
+    agent = {"policy": {"name": "seq2seq", "checkpoint": str(vln_setup["controller"])}}
+    assert "not a topovln end-to-end agent checkpoint" in bad_run(
+        vln_setup, tmp_path, capsys, [agent]
+    )
+
+
+def test_a_policy_and_a_planner_in_one_agent(vln_setup, tmp_path, capsys):
+    agent = {
+        "policy": {"name": "cma", "checkpoint": str(vln_setup["e2e"])},
+        "planner": {"name": "shortest_path"},
+    }
+    err = bad_run(vln_setup, tmp_path, capsys, [agent])
+    assert "give either planner and controller, or policy alone" in err
+
+
+def test_a_seq2seq_file_given_as_cma(vln_setup, tmp_path, capsys):
+    agent = {"policy": {"name": "cma", "checkpoint": str(vln_setup["e2e"])}}
+    assert "holds a 'seq2seq' agent, not 'cma'" in bad_run(vln_setup, tmp_path, capsys, [agent])

@@ -52,3 +52,21 @@ def tiny_dagger(tmp_path_factory) -> DaggerConfig:
         fresh_samples=20,
         torch_threads=1,
     )
+
+
+@pytest.fixture
+def killed_in_iteration_1(monkeypatch):
+    """Makes the DAgger loop's training step raise in iteration 1 (after its collection);
+    ``undo()`` restores it."""
+    import topovln.train.dagger as dagger
+
+    real, calls = dagger.train_epochs, []
+
+    def train_epochs(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("killed")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(dagger, "train_epochs", train_epochs)
+    return monkeypatch

@@ -7,7 +7,6 @@ from dataclasses import replace
 import pytest
 import torch
 
-import topovln.train.controller as dagger
 from topovln.train import load_checkpoint, load_controller, make_buffer, train_controller
 from topovln.train.controller import DaggerConfig
 
@@ -18,21 +17,13 @@ def stored(state_dir, config):
     return buffer.storage[: len(buffer)].to_tensordict()
 
 
-def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp_path, monkeypatch):
+def test_a_run_killed_mid_iteration_resumes_without_losing_data(
+    tiny_dagger, tmp_path, killed_in_iteration_1
+):
     cfg = tiny_dagger
-    real = dagger._train_epochs
-    calls = []
-
-    def killed_in_iteration_1(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 2:  # iteration 1, after its collection
-            raise RuntimeError("killed")
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(dagger, "_train_epochs", killed_in_iteration_1)
     with pytest.raises(RuntimeError, match="killed"):
         train_controller(cfg, tmp_path, seed=0)
-    monkeypatch.undo()
+    killed_in_iteration_1.undo()
 
     state = load_checkpoint(tmp_path)
     assert state["iteration"] == 1 and state["buffer_len"] == cfg.offline_samples
@@ -82,7 +73,7 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(tiny_dagger, tmp
     ):
         assert key in record, key
     assert record["samples"] == cfg.samples_per_iteration
-    config, c_high = load_controller(result.controller_path)
+    config, c_high = load_controller(result.model_path)
     assert config == cfg.controller and not c_high.training
     # Nothing left to do: a finished run resumes to no further iteration.
     assert train_controller(cfg, tmp_path, seed=0).history == result.history

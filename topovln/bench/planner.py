@@ -33,8 +33,8 @@ import torch
 
 from topovln.data.files import load_vocab
 from topovln.data.source import DatasetMaps
-from topovln.jobs.planner import open_dataset
 from topovln.modules.planner import PlannerConfig, PlannerInputs, build_planner, param_groups
+from topovln.train.dataset import open_dataset
 from topovln.train.planner import PlannerTrainConfig
 from topovln.train.planner_data import MapTensors, PlannerData, episode_samples
 

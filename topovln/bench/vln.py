@@ -10,7 +10,7 @@ On ``--data``'s val_unseen split (AG maps, the cpu controller's 32 x 96 panorama
 - ``agent_over_env``: their ratio (1 would mean the policy costs nothing);
 - ``agent_keeping_outputs_steps_per_s``: the same loop when the policy's transient outputs
   (plan panoramas, C_high's logits) travel to the workers with the action, as they did before
-  ``vln_eval`` dropped them (``topovln.evaluate.vln.transient_keys``).
+  ``vln_eval`` dropped them (``topovln.envs.rollout.transient_keys``).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import torch
 
 from topovln import keys
 from topovln.data.files import load_vocab
+from topovln.envs.rollout import transient_keys
 from topovln.evaluate.vln import (
     AgentEntry,
     EnvNeeds,
@@ -29,12 +30,11 @@ from topovln.evaluate.vln import (
     build_agent,
     env_config,
     make_env,
-    transient_keys,
 )
-from topovln.jobs.planner import open_dataset
 from topovln.policies.registry import AgentContext, ControllerSpec, PlannerSpec
 from topovln.policies.vln import build_vln_policy
 from topovln.sim import Action
+from topovln.train.dataset import open_dataset
 
 WORKERS = 2
 

@@ -44,9 +44,9 @@ def run(args: argparse.Namespace) -> int:
     from topovln.data.files import find_episode
     from topovln.evaluate.vln import AgentEntry, VLNEvalConfig, evaluate_vln
     from topovln.io import atomic_write_text
-    from topovln.jobs.planner import open_dataset
     from topovln.modules.planner.checkpoint import read_planner_checkpoint
     from topovln.policies.registry import CONTROLLERS, PLANNERS, ControllerSpec, PlannerSpec
+    from topovln.train.dataset import open_dataset
     from topovln.viz.video import write_mp4
 
     split, _ = find_episode(args.data, args.episode)

@@ -24,9 +24,11 @@ Privileged (metrics and oracles only, never a policy input): ``("state", ...)``,
 the split) and ``("metrics", ...)`` (motion statistics, and the geodesic ``distance_to_goal``
 at reset and when the episode ends).
 
-The action ``ACTION_EXPERT`` (-1) executes the plan expert's action (``PlanExpert``: towards
-the first plan node not reached yet, STOP at the last) instead of a policy's: the ``expert``
-controller diagnostic.
+With ``labels`` on, ``("expert", "action")`` is the shortest-path follower's action towards the
+episode's goal (``ExpertFollower``; STOP within the expert's stop radius): the end-to-end agents'
+DAgger expert, as VLN-CE's. The action ``ACTION_EXPERT`` (-1) executes the plan expert's
+action (``PlanExpert``: towards the first plan node not reached yet, STOP at the last) instead
+of a policy's: the ``expert`` controller diagnostic.
 
 Episodes: ``sampling="eval"`` deals the split's episodes round-robin to ``workers`` envs
 (worker ``w`` runs episodes ``w, w + workers, ...`` in file order and then starts over), so a
@@ -113,6 +115,9 @@ class VLNEnvConfig:
     """The plan expert's planner (for ``ACTION_EXPERT``)."""
     reach_radius: float = 0.5
     """The plan expert counts a node as reached within this path distance (m)."""
+    labels: bool = False
+    """Publish ``("expert", "action")``: the shortest-path follower's action towards the goal
+    (privileged: the DAgger expert of the end-to-end agents)."""
 
     def __post_init__(self) -> None:
         if self.map_kind not in MAP_KINDS:
@@ -314,6 +319,7 @@ class VLNEnv(NavEnv):
                 gt_nodes=spec(k),
             ),
             "metrics": Composite({m: spec(dtype=torch.float32) for m in VLN_METRICS}),
+            **({"expert": Composite(action=spec())} if cfg.labels else {}),
         }
 
     def _plan_specs(self) -> dict[str, Unbounded]:
@@ -449,7 +455,13 @@ class VLNEnv(NavEnv):
             return torch.tensor([v], dtype=torch.int64)
 
         metrics = {**self.motion.values, "distance_to_goal": self._distance}
+        labels = {}
+        if self.vln_config.labels:
+            goal = np.asarray(self.episode.goal_position)
+            action = self._plan_expert().follower.act(self.state.position, self.state.heading, goal)
+            labels["expert"] = {"action": torch.tensor(int(action), dtype=torch.int64)}
         return {
+            **labels,
             "map": fixed["map"],
             "instr": fixed["instr"],
             "plan": {

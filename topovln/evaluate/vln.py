@@ -35,22 +35,22 @@ import math
 import re
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import torch
 from tensordict.nn import TensorDictModuleBase
-from torchrl.envs import EnvBase, ParallelEnv, SerialEnv
+from torchrl.envs import ParallelEnv, SerialEnv, TransformedEnv
 
-from topovln import keys
 from topovln.data.config import DatasetConfig
 from topovln.data.episode import Episode
 from topovln.data.files import SPLITS, load_ground_truth, load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.data.vlnce import world_to_vlnce
 from topovln.envs import NavEnvConfig
+from topovln.envs.rollout import EpisodeRun, call_workers, rollout_episodes
 from topovln.envs.vln import VLNEnv, VLNEnvConfig, episodes_of_worker
 from topovln.evaluate.metrics import (
     DTW_THRESHOLD,
@@ -67,10 +67,13 @@ from topovln.policies.registry import (
     AgentContext,
     BuiltController,
     BuiltPlanner,
+    BuiltPolicy,
     ControllerSpec,
     PlannerSpec,
+    PolicySpec,
     build_controller_component,
     build_planner_component,
+    build_policy_component,
 )
 from topovln.policies.vln import build_vln_policy
 from topovln.sim import PanoramaConfig, SimConfig
@@ -87,10 +90,24 @@ DEFAULT_PANO_SIZE, DEFAULT_DEPTH_SCALE = (32, 96), 15.0
 
 @dataclass(frozen=True)
 class AgentEntry:
-    """One evaluated agent: a planner and a controller."""
+    """One evaluated agent: a planner and a controller, or an end-to-end policy (no map)."""
 
-    planner: PlannerSpec = field(default_factory=PlannerSpec)
-    controller: ControllerSpec = field(default_factory=ControllerSpec)
+    planner: PlannerSpec | None = None
+    """The planner (with ``controller``)."""
+    controller: ControllerSpec | None = None
+    """The controller (with ``planner``)."""
+    policy: PolicySpec | None = None
+    """An end-to-end policy instead of planner + controller."""
+
+    def __post_init__(self) -> None:
+        modular = self.planner is not None and self.controller is not None
+        if (self.policy is None) != modular or (
+            self.policy is not None and (self.planner or self.controller)
+        ):
+            raise ValueError(
+                "vln_eval agent: give either planner and controller, or policy alone "
+                f"(got planner={self.planner}, controller={self.controller}, policy={self.policy})"
+            )
 
 
 @dataclass(frozen=True)
@@ -157,92 +174,6 @@ class VLNEvalConfig:
                 raise ValueError(f"VLNEvalConfig.{name}={getattr(self, name)}: must be >= 0")
 
 
-@dataclass
-class EpisodeRun:
-    """One finished episode: the dense trajectory and how it ended."""
-
-    episode_id: int
-    positions: np.ndarray  # [T + 1, 2] world x, y: the start, then after each action
-    headings: np.ndarray  # [T + 1] world yaw
-    stopped: bool  # ended by STOP (else truncated at the step limit)
-    plan: list[int]  # the plan's node ids
-    collisions: int
-    rgb: list[np.ndarray] | None = None  # observation panoramas at positions[t], when recorded
-
-
-def rollout_episodes(
-    env: EnvBase,
-    policy: TensorDictModuleBase,
-    shares: Sequence[int],
-    record: int = 0,
-) -> list[EpisodeRun]:
-    """Each env ``b`` of ``env`` (batch [B]) runs its first ``shares[b]`` episodes under
-    ``policy`` (envs done early keep stepping; their extra episodes are dropped); the first
-    ``record`` episodes of each env keep their panoramas."""
-    n_envs = env.batch_size[0]
-    if len(shares) != n_envs:
-        raise ValueError(f"rollout_episodes: {len(shares)} shares for {n_envs} envs")
-    runs: list[EpisodeRun] = []
-    count = [0] * n_envs
-    live: list[dict[str, Any]] = [{} for _ in range(n_envs)]
-    transient = transient_keys(policy, env)
-    td = env.reset()
-    for b in range(n_envs):
-        live[b] = _start_run(td[b], record > 0)
-    with torch.no_grad():
-        while any(c < s for c, s in zip(count, shares, strict=True)):
-            td = policy(td).exclude(*transient)
-            td, next_td = env.step_and_maybe_reset(td)
-            done = td["next", keys.DONE].reshape(n_envs)
-            for b in range(n_envs):
-                if count[b] >= shares[b]:
-                    continue
-                step = td[b]
-                run = live[b]
-                _append(run, step["next"])
-                if done[b]:
-                    runs.append(_finish(run, step))
-                    count[b] += 1
-                    live[b] = _start_run(next_td[b], count[b] < record)
-            td = next_td
-    return runs
-
-
-def transient_keys(policy: TensorDictModuleBase, env: EnvBase) -> list:
-    """The policy's outputs that are not env inputs (action, carried state): recomputed every
-    step (the plan panoramas, C_high's logits), so they are dropped before the env step rather
-    than copied to the workers and back (measured: 40% more steps/s, ``topovln bench vln``)."""
-    inputs = set(env.full_action_spec.keys(True, True)) | set(env.full_state_spec.keys(True, True))
-    return [k for k in policy.out_keys if k not in inputs]
-
-
-def _start_run(td, with_rgb: bool) -> dict[str, Any]:
-    run: dict[str, Any] = {"positions": [], "headings": [], "rgb": [] if with_rgb else None}
-    _append(run, td)
-    run["episode_id"] = int(td[keys.EPISODE_ID])
-    return run
-
-
-def _append(run: dict[str, Any], td) -> None:
-    run["positions"].append(td[keys.STATE_POSITION].double().numpy().copy())
-    run["headings"].append(float(td[keys.STATE_HEADING]))
-    if run["rgb"] is not None:
-        run["rgb"].append(td[keys.OBS_RGB].numpy().copy())
-
-
-def _finish(run: dict[str, Any], step) -> EpisodeRun:
-    nxt = step["next"]
-    return EpisodeRun(
-        episode_id=run["episode_id"],
-        positions=np.stack(run["positions"]),
-        headings=np.asarray(run["headings"]),
-        stopped=bool(nxt[keys.TERMINATED]),
-        plan=step[keys.PLAN_NODES][: int(step[keys.PLAN_LENGTH])].tolist(),
-        collisions=int(nxt[keys.metric("collisions")]),
-        rgb=run["rgb"],
-    )
-
-
 def dedup(points: np.ndarray) -> np.ndarray:
     """Points with consecutive duplicates dropped (VLN-CE's nDTW query)."""
     keep = np.ones(len(points), dtype=bool)
@@ -255,10 +186,10 @@ def run_metrics(
     episode: Episode,
     grid: NavGrid,
     reference: np.ndarray,
-    plan_xy: np.ndarray,
-) -> dict[str, float]:
+    plan_xy: np.ndarray | None,
+) -> dict[str, float | None]:
     """VLN-CE metrics of one run plus PS / CS; ``reference`` is the ground-truth locations,
-    ``plan_xy`` the plan's node positions."""
+    ``plan_xy`` the plan's node positions (None for an agent without a plan: PS / CS None)."""
     goal = np.asarray(episode.goal_position, dtype=np.float64)
     radius = episode.goal_radius
     final = run.positions[-1]
@@ -271,10 +202,12 @@ def run_metrics(
     oracle = bool((field[clear] < radius).any()) or any(
         grid.geodesic_distance(p, goal) < radius for p in points[~clear]
     )
-    last = plan_xy[-1]
+    last = plan_xy[-1] if plan_xy is not None else None
     return {
-        "ps": float(grid.geodesic_distance(last, goal) < radius),
-        "cs": float(run.stopped and grid.geodesic_distance(final, last) < CONTROLLER_RADIUS),
+        "ps": None if last is None else float(grid.geodesic_distance(last, goal) < radius),
+        "cs": None
+        if last is None
+        else float(run.stopped and grid.geodesic_distance(final, last) < CONTROLLER_RADIUS),
         "sr": float(success),
         "os": float(oracle or success),
         "ne": ne,
@@ -293,9 +226,13 @@ def summarize_rows(
     confidence: float,
     resamples: int,
 ) -> dict[str, Any]:
-    """Means with ``<name>_ci`` intervals: Wilson for ``RATES``, bootstrap for ``MEANS``."""
+    """Means with ``<name>_ci`` intervals: Wilson for ``RATES``, bootstrap for ``MEANS``; a
+    metric that is None (PS / CS of an agent without a plan) stays None."""
     out: dict[str, Any] = {"episodes": len(metrics)}
     for name in (*RATES, *MEANS):
+        if any(m[name] is None for m in metrics):
+            out[name], out[f"{name}_ci"] = None, None
+            continue
         values = np.array([m[name] for m in metrics], dtype=np.float64)
         out[name] = float(values.mean())
         if name in RATES:
@@ -325,21 +262,38 @@ def slug(text: str) -> str:
 
 @dataclass
 class Agent:
-    """A built agent: its components and the label of its rows."""
+    """A built agent: a planner and a controller, or an end-to-end policy; its rows' label."""
 
-    planner: BuiltPlanner
-    controller: BuiltController
+    planner: BuiltPlanner | None = None
+    controller: BuiltController | None = None
+    policy: BuiltPolicy | None = None
 
     @property
     def label(self) -> str:
+        if self.policy is not None:
+            return f"{self.policy.label} (end-to-end)"
         return f"{self.planner.label} + {self.controller.label}"
 
     @property
     def oracle(self) -> bool:
+        if self.policy is not None:
+            return self.policy.oracle
         return self.planner.oracle or self.controller.oracle
+
+    @property
+    def uses_map(self) -> bool:
+        return self.policy is None
+
+    def build_policy(self, bank_of: Callable[[], NodePanoramaBank]) -> TensorDictModuleBase:
+        """The policy that runs the agent (``bank_of()`` gives the plan panoramas' bank)."""
+        if self.policy is not None:
+            return self.policy.module
+        return build_vln_policy(self.planner.module, self.controller.module, bank_of())
 
 
 def build_agent(entry: AgentEntry, context: AgentContext) -> Agent:
+    if entry.policy is not None:
+        return Agent(policy=build_policy_component(entry.policy, context))
     return Agent(
         build_planner_component(entry.planner, context),
         build_controller_component(entry.controller, context),
@@ -357,6 +311,8 @@ class EnvNeeds:
 
     @classmethod
     def of(cls, agent: Agent) -> EnvNeeds:
+        if agent.policy is not None:
+            return cls(agent.policy.pano_size, None, None, None)
         fcfg = agent.planner.feature_config
         return cls(
             agent.controller.pano_size,
@@ -435,7 +391,7 @@ def make_env(
 
 def ensure_node_features(source: DatasetMaps, agent: Agent, kinds: Sequence[str], scenes) -> None:
     """Compute (or find cached) the node features the agent's planner reads."""
-    fcfg = agent.planner.feature_config
+    fcfg = agent.planner.feature_config if agent.planner is not None else None
     if fcfg is None:
         return
     extractor = build_extractor(fcfg)
@@ -480,7 +436,9 @@ def evaluate_vln(
     runs_out: dict[tuple[str, str, str], list[EpisodeRun]] = {}
     for kind in config.kinds:
         context = AgentContext(kind, config.max_plan_nodes, len(vocab.words), vocab.digest)
-        agents = [build_agent(entry, context) for entry in config.agents]
+        # Agents without a map run once, on the first kind's episodes (their rows say so).
+        entries = [e for e in config.agents if e.policy is None or kind == config.kinds[0]]
+        agents = [build_agent(entry, context) for entry in entries]
         labels = [a.label for a in agents]
         if len(set(labels)) != len(labels):
             raise ValueError(f"vln_eval: agents repeat: {labels} (give planner/controller labels)")
@@ -496,16 +454,20 @@ def evaluate_vln(
                         episodes[r.episode_id],
                         source.grid(episodes[r.episode_id].scene_id),
                         np.asarray(gt[r.episode_id].locations, dtype=np.float64),
-                        source.maps(episodes[r.episode_id].scene_id)[kind].positions[r.plan],
+                        source.maps(episodes[r.episode_id].scene_id)[kind].positions[r.plan]
+                        if agent.uses_map
+                        else None,
                     )
                     for r in agent_runs
                 ]
                 rows.append(
                     {
                         "agent": agent.label,
-                        "planner": agent.planner.label,
-                        "controller": agent.controller.label,
+                        "planner": agent.planner.label if agent.uses_map else None,
+                        "controller": agent.controller.label if agent.uses_map else None,
+                        "policy": agent.policy.label if not agent.uses_map else None,
                         "map": kind,
+                        "uses_map": agent.uses_map,
                         "split": split,
                         "oracle": agent.oracle,
                         "skipped": len(episodes) - len(agent_runs),
@@ -555,24 +517,17 @@ def _run_agents(
             banks: dict = {}
             for i in members:
                 call_workers(env, "restart_episodes")
-                bank = agent_bank(source, agents[i], kind, scenes, env_cfg, banks)
-                policy = build_vln_policy(
-                    agents[i].planner.module, agents[i].controller.module, bank
+                agent = agents[i]
+                policy = agent.build_policy(
+                    functools.partial(agent_bank, source, agent, kind, scenes, env_cfg, banks)
                 )
-                runs = rollout_episodes(env, policy, shares, record)
+                state = agent.policy.state if agent.policy is not None else None
+                agent_env = TransformedEnv(env, state) if state is not None else env
+                runs = rollout_episodes(agent_env, policy, shares, record)
                 out[i] = sorted(runs, key=lambda r: r.episode_id)
         finally:
             env.close()
     return out
-
-
-def call_workers(env: SerialEnv | ParallelEnv, method: str) -> list[Any]:
-    """Call a method of every VLNEnv worker (ParallelEnv dispatches to its processes)."""
-    if env.is_closed:
-        env.start()
-    if isinstance(env, ParallelEnv):
-        return list(getattr(env, method)())
-    return [getattr(e, method)() for e in env._envs]
 
 
 def import_components(module: str) -> None:
@@ -628,7 +583,7 @@ def _media(source, kind, split, agent, runs, eps, config, index, log_image, log_
 
 
 def _fmt(row: dict[str, Any] | None, name: str) -> str:
-    if row is None:
+    if row is None or row[name] is None:
         return "-"
     value = row[name]
     return f"{value:.2f}" if name == "ne" else f"{100 * value:.1f}"
@@ -657,6 +612,8 @@ def results_table(rows: list[dict[str, Any]], splits: Sequence[str]) -> str:
                         lo, hi = r["sr_ci"]
                         cell += f" [{100 * lo:.0f}, {100 * hi:.0f}]"
                     cells.append(cell)
+            if not any(index.get((agent, kind, split)) for split in splits):
+                continue
             label = f"{agent} (diagnostic)" if oracle[agent] else agent
             lines.append(f"| {MAP_LABELS[kind]} | {label} | " + " | ".join(cells) + " |")
     counts = sorted({(r["map"], r["split"], r["episodes"]) for r in rows})
@@ -664,8 +621,8 @@ def results_table(rows: list[dict[str, Any]], splits: Sequence[str]) -> str:
         "",
         "Rates in %, NE in metres; SR with its Wilson 95% interval. PS: the plan's last node "
         "within 3 m of the goal; CS: stopped within 1 m of the plan's last node. Diagnostic "
-        "rows use privileged information (ground-truth plan or expert controller). Episodes: "
-        + ", ".join(f"{MAP_LABELS[k]} {s}: {n}" for k, s, n in counts)
-        + ".",
+        "rows use privileged information (ground-truth plan or expert controller). End-to-end "
+        "agents use no map: they run once, on the first map kind's episodes, and have no PS / "
+        "CS. Episodes: " + ", ".join(f"{MAP_LABELS[k]} {s}: {n}" for k, s, n in counts) + ".",
     ]
     return "\n".join(lines) + "\n"

@@ -3,41 +3,29 @@
 
 from __future__ import annotations
 
-import shutil
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from topovln.envs.plan_follow import TASKS
 from topovln.evaluate.controller import ControllerEvalConfig, evaluate_controller
-from topovln.io import atomic_path
+from topovln.jobs.dagger import DaggerJobOptions, run_dagger_job
 from topovln.recipes import Recipe, register_job
 from topovln.tracking import Run, progress
 from topovln.train.checkpoint import CONTROLLER
-from topovln.train.controller import DaggerConfig, train_controller
+from topovln.train.controller import ControllerTask, DaggerConfig
 from topovln.viz.controller import success_chart
 from topovln.world import generate_house, scene_id
 
 
 @dataclass(frozen=True)
-class ControllerDaggerJob(DaggerConfig):
+class ControllerDaggerJob(DaggerConfig, DaggerJobOptions):
     """A DAgger run of the controller: the trainer's config, and where to resume from."""
-
-    resume: str | None = None
-    """Run directory of an interrupted run to continue (its checkpoint and buffer live there and
-    its schedule goes on); null starts afresh in this run's directory."""
-    export: str | None = None
-    """Where the trained controller file is also copied (e.g. models/controller/cpu.pt, which
-    recipes/vln_eval.yaml reads); null copies it nowhere."""
 
 
 @register_job("controller_dagger", config=ControllerDaggerJob)
 def run_controller_dagger(recipe: Recipe[ControllerDaggerJob], run: Run) -> dict[str, Any]:
     cfg = recipe.config
-    state_dir = Path(cfg.resume) if cfg.resume else run.dir
-    if cfg.resume and not (state_dir / "checkpoint.pt").exists():
-        raise FileNotFoundError(f"resume: {state_dir / 'checkpoint.pt'} does not exist")
     start = time.perf_counter()
     store = cfg.env.map_store()
     for seed in progress(sorted(set(cfg.train_scenes) | set(cfg.eval_scenes)), desc="maps"):
@@ -49,12 +37,7 @@ def run_controller_dagger(recipe: Recipe[ControllerDaggerJob], run: Run) -> dict
         run.log_scalars({f"dagger/{k}": v for k, v in record.items()}, step=step)
         run.log_image("dagger/success_per_iteration", success_chart(history, TASKS), step=step)
 
-    result = train_controller(cfg, state_dir, recipe.seed, on_iteration)
-    if state_dir != run.dir:
-        shutil.copyfile(result.controller_path, run.dir / CONTROLLER)
-    if cfg.export:
-        with atomic_path(cfg.export) as tmp:
-            shutil.copyfile(result.controller_path, tmp)
+    result, state_dir = run_dagger_job(ControllerTask(cfg), cfg, run, recipe.seed, on_iteration)
     history = result.history
     last = history[-1]
     return {

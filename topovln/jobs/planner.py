@@ -4,27 +4,14 @@ attention pictures) and ``features_pretrain`` (the node encoder on its own)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from topovln.data.config import DatasetConfig
-from topovln.data.files import card_file, load_card
-from topovln.data.source import DatasetMaps
 from topovln.evaluate.planner import PlannerEvalConfig, evaluate_planners
 from topovln.modules.features import FeatureConfig
-from topovln.recipes import Recipe, build, register_job
+from topovln.recipes import Recipe, register_job
 from topovln.tracking import Run
+from topovln.train.dataset import open_dataset
 from topovln.train.planner import PlannerTrainConfig, pretrain_node_encoder, train_planner
 from topovln.viz.attention import attention_figure
-
-
-def open_dataset(root: str | Path, maps_cache: str | Path) -> DatasetMaps:
-    """A dataset folder with its houses and maps, from the build config in its card."""
-    card = load_card(root)
-    if "config" not in card:
-        raise ValueError(f"{card_file(root)}: no 'config' block; rebuild the dataset")
-    return DatasetMaps(
-        root, build(DatasetConfig, card["config"], f"{card_file(root)}: config"), maps_cache
-    )
 
 
 @register_job("planner_train", config=PlannerTrainConfig)

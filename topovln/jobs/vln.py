@@ -1,14 +1,14 @@
-"""``job: vln_eval``: the integrated agents (planner + controller) from instruction to STOP, the
-paper's Table 3 (see ``topovln.evaluate.vln``)."""
+"""``job: vln_eval``: the integrated agents (planner + controller, or end-to-end policies) from
+instruction to STOP, the paper's Table 3 (see ``topovln.evaluate.vln``)."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from topovln.evaluate.vln import VLNEvalConfig, evaluate_vln
-from topovln.jobs.planner import open_dataset
 from topovln.recipes import Recipe, register_job
 from topovln.tracking import Run
+from topovln.train.dataset import open_dataset
 
 
 @register_job("vln_eval", config=VLNEvalConfig)
@@ -27,5 +27,6 @@ def run_vln_eval(recipe: Recipe[VLNEvalConfig], run: Run) -> dict[str, Any]:
     summary: dict[str, Any] = {"rows": len(result.rows)}
     for r in result.rows:
         for name in ("sr", "spl", "ps", "cs", "os", "ne", "ndtw"):
-            summary[f"{r['agent']}/{r['map']}/{r['split']}/{name}"] = r[name]
+            if r[name] is not None:  # PS / CS of an agent without a plan
+                summary[f"{r['agent']}/{r['map']}/{r['split']}/{name}"] = r[name]
     return summary

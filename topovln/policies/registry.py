@@ -1,10 +1,13 @@
-"""Planners and controllers by name: what a recipe's ``planner:`` / ``controller:`` sections pick.
+"""Planners, controllers and end-to-end policies by name: what a recipe's ``planner:`` /
+``controller:`` / ``policy:`` sections pick.
 
 A planner builder turns a ``PlannerSpec`` into a ``BuiltPlanner``: a tensordict module that
 writes ``("plan", "nodes")`` / ``("plan", "length")`` from keys the ``VLNEnv`` provides (the
 learned planners read the map and the instruction, the ``shortest_path`` oracle the privileged
 ground-truth node path). A controller builder turns a ``ControllerSpec`` into a
 ``BuiltController``: a module reading the observation and the plan and writing ``"action"``.
+A policy builder turns a ``PolicySpec`` into a ``BuiltPolicy``: a whole agent without a map (the
+end-to-end agents), with the ``TensorDictPrimer`` that makes the env carry its recurrent state.
 Oracles (components that read privileged keys) are marked, and every table marks their rows as
 diagnostics. A new component is one registered function:
 
@@ -26,14 +29,17 @@ from typing import Generic, TypeVar
 import torch
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
+from torchrl.envs.transforms import Transform
 
 from topovln import keys
 from topovln.envs.vln import ACTION_EXPERT
 from topovln.modules.controller.checkpoint import load_controller
+from topovln.modules.e2e import E2E_VARIANTS, load_e2e
 from topovln.modules.features import FeatureConfig
 from topovln.modules.planner import VARIANTS, PlannerModule
 from topovln.modules.planner.checkpoint import load_planner
 from topovln.policies.controller import build_controller_policy
+from topovln.policies.e2e import build_e2e_policy, e2e_state_primer
 
 
 @dataclass(frozen=True)
@@ -66,6 +72,18 @@ class ControllerSpec:
     def __post_init__(self) -> None:
         if self.sigma2 is not None and not self.sigma2 > 0:
             raise ValueError(f"ControllerSpec.sigma2={self.sigma2!r}: must be > 0 or null")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A recipe's choice of end-to-end policy (an agent that uses no map)."""
+
+    name: str = "seq2seq"
+    """Registered policy: seq2seq or cma (VLN-CE's agents, from ``checkpoint``)."""
+    checkpoint: str | None = None
+    """Agent file of an ``e2e_dagger`` run (``<run>/agent.pt``)."""
+    label: str | None = None
+    """Row label in tables; null takes the registered policy's."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +124,19 @@ class BuiltController:
     """Depth normalisation of the plan panoramas it reads (None: any)."""
 
 
+@dataclass
+class BuiltPolicy:
+    """An end-to-end policy and what it needs from the env."""
+
+    module: TensorDictModuleBase
+    label: str
+    oracle: bool = False
+    pano_size: tuple[int, int] | None = None
+    """(H, W) of the observation panoramas it reads (None: any)."""
+    state: Transform | None = None
+    """The env transform that declares, resets and carries its recurrent state (None: none)."""
+
+
 SpecT = TypeVar("SpecT")
 BuiltT = TypeVar("BuiltT")
 
@@ -141,6 +172,7 @@ class Registry(Generic[SpecT, BuiltT]):
 
 PLANNERS: Registry[PlannerSpec, BuiltPlanner] = Registry("planner")
 CONTROLLERS: Registry[ControllerSpec, BuiltController] = Registry("controller")
+POLICIES: Registry[PolicySpec, BuiltPolicy] = Registry("policy")
 
 
 def register_planner(name: str) -> Callable:
@@ -153,12 +185,21 @@ def register_controller(name: str) -> Callable:
     return CONTROLLERS.register(name)
 
 
+def register_policy(name: str) -> Callable:
+    """Register an end-to-end policy builder under ``name`` (the recipe's ``policy.name``)."""
+    return POLICIES.register(name)
+
+
 def build_planner_component(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
     return PLANNERS.build(spec, context)
 
 
 def build_controller_component(spec: ControllerSpec, context: AgentContext) -> BuiltController:
     return CONTROLLERS.build(spec, context)
+
+
+def build_policy_component(spec: PolicySpec, context: AgentContext) -> BuiltPolicy:
+    return POLICIES.build(spec, context)
 
 
 # --- the built-in planners -----------------------------------------------------------------
@@ -170,6 +211,16 @@ PLANNER_LABELS = {
     "cmtp_ns": "CMTP-NS",
     "gnn": "GNN",
 }
+
+
+def check_vocabulary(where: str, size: int, digest: str | None, context: AgentContext) -> None:
+    """A model trained with another vocabulary than the dataset's is an error naming both."""
+    if size != context.vocab_size or (digest and digest != context.vocab_digest):
+        raise ValueError(
+            f"{where} was trained with another vocabulary ({size} words"
+            f"{', digest ' + digest if digest else ''}) than the dataset's ({context.vocab_size} "
+            f"words, digest {context.vocab_digest})"
+        )
 
 
 def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
@@ -189,13 +240,7 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
         raise ValueError(
             f"{where} was trained on {trained!r} maps, not on {context.map_kind!r} maps"
         )
-    digest = meta.get("vocab_digest")
-    if pcfg.vocab_size != context.vocab_size or (digest and digest != context.vocab_digest):
-        raise ValueError(
-            f"{where} was trained with another vocabulary ({pcfg.vocab_size} words"
-            f"{', digest ' + digest if digest else ''}) than the dataset's ({context.vocab_size} "
-            f"words, digest {context.vocab_digest})"
-        )
+    check_vocabulary(where, pcfg.vocab_size, meta.get("vocab_digest"), context)
     return BuiltPlanner(
         PlannerModule(model, pcfg),
         PLANNER_LABELS[spec.name],
@@ -257,3 +302,31 @@ class ExpertActions(nn.Module):
 def _expert(spec: ControllerSpec, context: AgentContext) -> BuiltController:
     module = TensorDictModule(ExpertActions(), in_keys=[keys.PLAN_LENGTH], out_keys=[keys.ACTION])
     return BuiltController(module, "Expert", oracle=True)
+
+
+# --- the built-in end-to-end policies ------------------------------------------------------
+
+POLICY_LABELS = {"seq2seq": "Seq2Seq", "cma": "CMA"}
+
+
+def _checkpoint_e2e(spec: PolicySpec, context: AgentContext) -> BuiltPolicy:
+    if not spec.checkpoint:
+        raise ValueError(f"policy {spec.name!r} needs a checkpoint (policy.checkpoint)")
+    config, model, meta = load_e2e(spec.checkpoint)
+    where = f"policy checkpoint {spec.checkpoint}"
+    if config.variant != spec.name:
+        raise ValueError(
+            f"{where} holds a {config.variant!r} agent, not {spec.name!r}: set policy.name to "
+            f"{config.variant!r} or give a {spec.name} checkpoint"
+        )
+    check_vocabulary(where, config.vocab_size, meta.get("vocab_digest"), context)
+    return BuiltPolicy(
+        build_e2e_policy(config, model),
+        POLICY_LABELS[spec.name],
+        pano_size=(config.pano_height, config.pano_width),
+        state=e2e_state_primer(config),
+    )
+
+
+for _variant in E2E_VARIANTS:
+    register_policy(_variant)(_checkpoint_e2e)

@@ -4,7 +4,8 @@ training (topovln.train.planner)."""
 from topovln.data.source import DatasetMaps
 from topovln.modules.planner.checkpoint import load_planner
 from topovln.train.checkpoint import load_checkpoint, load_controller, save_controller
-from topovln.train.controller import DaggerConfig, TrainResult, train_controller
+from topovln.train.controller import DaggerConfig, train_controller
+from topovln.train.dagger import DaggerSchedule, DaggerTask, TrainResult, run_dagger
 from topovln.train.planner import PlannerTrainConfig, train_planner
 from topovln.train.planner_data import PlannerData, load_planner_data
 from topovln.train.rollouts import EpisodeResult, Trace, run_episodes
@@ -12,6 +13,8 @@ from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 
 __all__ = [
     "DaggerConfig",
+    "DaggerSchedule",
+    "DaggerTask",
     "DatasetMaps",
     "EpisodeResult",
     "PlannerData",
@@ -24,6 +27,7 @@ __all__ = [
     "load_planner",
     "load_planner_data",
     "make_buffer",
+    "run_dagger",
     "run_episodes",
     "sample_inputs",
     "save_controller",

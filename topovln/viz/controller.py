@@ -110,9 +110,12 @@ def success_chart(
         img, "DAgger iteration (0 = offline)", (left, h - 8), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA
     )
     cv2.putText(img, "evaluation success", (left, 20), font, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    palette = ((31, 119, 180), (255, 127, 14), (44, 160, 44))
+    if len(tasks) > len(palette):
+        raise ValueError(f"success_chart: at most {len(palette)} tasks, got {list(tasks)}")
     series = [("all", "eval_success", (0, 0, 0))] + [
         (task, f"eval_success_{task}", colour)
-        for task, colour in zip(tasks, ((31, 119, 180), (255, 127, 14), (44, 160, 44)), strict=True)
+        for task, colour in zip(tasks, palette[: len(tasks)], strict=True)
     ]
     for i, (label, key, colour) in enumerate(series):
         pts = [px(r["iteration"], r[key]) for r in history if key in r]

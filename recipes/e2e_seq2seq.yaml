@@ -1,0 +1,15 @@
+# Train VLN-CE's Seq2Seq end-to-end agent with DAgger (beta = 0.75^i, aggregated episodes,
+# inflection-weighted cross-entropy) on the cpu dataset; the same collectors, buffer and resume
+# code as the controller's DAgger. Encoders trained from scratch (no pretrained weights here).
+#   topovln run recipes/e2e_seq2seq.yaml                         # cpu preset, ~15 min on 2 cores
+#   topovln run recipes/e2e_seq2seq.yaml resume=runs/e2e_seq2seq-<time>   # continue a run
+# Its rows in Table 3: recipes/vln_eval.yaml (policy: {name: seq2seq, ...}).
+job: e2e_dagger
+name: e2e_seq2seq
+preset: cpu
+seed: 0
+tracking: {backends: [csv, wandb]}
+export: models/e2e/seq2seq.pt
+dataset: data/topovln-cpu
+maps_cache: cache/maps
+agent: {variant: seq2seq}

@@ -1,0 +1,122 @@
+"""Run whole episodes of a batched VLN env with a policy and keep their dense trajectories.
+
+``rollout_episodes(env, policy, shares)``: env ``b`` of a ``ParallelEnv`` / ``SerialEnv`` (batch
+[B], possibly a ``TransformedEnv`` that carries a recurrent agent's state) runs its first
+``shares[b]`` episodes through TorchRL's ``step_and_maybe_reset``; envs that are done early keep
+stepping and their extra episodes are dropped. With ``VLNEnv``'s eval sampling, shares from
+``episodes_of_worker`` run every episode of the split exactly once.
+
+Example:
+    >>> runs = rollout_episodes(env, policy, [episodes_of_worker(n, w, 2) for w in (0, 1)])
+    >>> sum(r.success for r in runs) / len(runs)   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import EnvBase, ParallelEnv, SerialEnv
+
+from topovln import keys
+
+
+@dataclass
+class EpisodeRun:
+    """One finished episode: the dense trajectory and how it ended."""
+
+    episode_id: int
+    positions: np.ndarray  # [T + 1, 2] world x, y: the start, then after each action
+    headings: np.ndarray  # [T + 1] world yaw
+    stopped: bool  # ended by STOP (else truncated at the step limit)
+    plan: list[int]  # the plan's node ids (empty for agents without a plan)
+    collisions: int
+    success: bool  # the env's reward: stopped within the goal radius
+    rgb: list[np.ndarray] | None = None  # observation panoramas at positions[t], when recorded
+
+
+def rollout_episodes(
+    env: EnvBase,
+    policy: TensorDictModuleBase,
+    shares: Sequence[int],
+    record: int = 0,
+) -> list[EpisodeRun]:
+    """Each env ``b`` of ``env`` (batch [B]) runs its first ``shares[b]`` episodes under
+    ``policy`` (envs done early keep stepping; their extra episodes are dropped); the first
+    ``record`` episodes of each env keep their panoramas."""
+    n_envs = env.batch_size[0]
+    if len(shares) != n_envs:
+        raise ValueError(f"rollout_episodes: {len(shares)} shares for {n_envs} envs")
+    runs: list[EpisodeRun] = []
+    count = [0] * n_envs
+    live: list[dict[str, Any]] = [{} for _ in range(n_envs)]
+    transient = transient_keys(policy, env)
+    td = env.reset()
+    for b in range(n_envs):
+        live[b] = _start_run(td[b], record > 0)
+    with torch.no_grad():
+        while any(c < s for c, s in zip(count, shares, strict=True)):
+            td = policy(td).exclude(*transient)
+            td, next_td = env.step_and_maybe_reset(td)
+            done = td["next", keys.DONE].reshape(n_envs)
+            for b in range(n_envs):
+                if count[b] >= shares[b]:
+                    continue
+                step = td[b]
+                run = live[b]
+                _append(run, step["next"])
+                if done[b]:
+                    runs.append(_finish(run, step))
+                    count[b] += 1
+                    live[b] = _start_run(next_td[b], count[b] < record)
+            td = next_td
+    return runs
+
+
+def transient_keys(policy: TensorDictModuleBase, env: EnvBase) -> list:
+    """The policy's outputs that are not env inputs (action, carried state): recomputed every
+    step (the plan panoramas, C_high's logits), so they are dropped before the env step rather
+    than copied to the workers and back (measured: 40% more steps/s, ``topovln bench vln``)."""
+    inputs = set(env.full_action_spec.keys(True, True)) | set(env.full_state_spec.keys(True, True))
+    return [k for k in policy.out_keys if k not in inputs]
+
+
+def _start_run(td, with_rgb: bool) -> dict[str, Any]:
+    run: dict[str, Any] = {"positions": [], "headings": [], "rgb": [] if with_rgb else None}
+    _append(run, td)
+    run["episode_id"] = int(td[keys.EPISODE_ID])
+    return run
+
+
+def _append(run: dict[str, Any], td) -> None:
+    run["positions"].append(td[keys.STATE_POSITION].double().numpy().copy())
+    run["headings"].append(float(td[keys.STATE_HEADING]))
+    if run["rgb"] is not None:
+        run["rgb"].append(td[keys.OBS_RGB].numpy().copy())
+
+
+def _finish(run: dict[str, Any], step) -> EpisodeRun:
+    nxt = step["next"]
+    return EpisodeRun(
+        episode_id=run["episode_id"],
+        positions=np.stack(run["positions"]),
+        headings=np.asarray(run["headings"]),
+        stopped=bool(nxt[keys.TERMINATED]),
+        plan=step[keys.PLAN_NODES][: int(step[keys.PLAN_LENGTH])].tolist(),
+        collisions=int(nxt[keys.metric("collisions")]),
+        success=bool(nxt[keys.REWARD].item() > 0),
+        rgb=run["rgb"],
+    )
+
+
+def call_workers(env: SerialEnv | ParallelEnv, method: str) -> list[Any]:
+    """Call a method of every VLNEnv worker (ParallelEnv dispatches to its processes)."""
+    if env.is_closed:
+        env.start()
+    if isinstance(env, ParallelEnv):
+        return list(getattr(env, method)())
+    return [getattr(e, method)() for e in env._envs]

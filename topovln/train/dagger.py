@@ -1,0 +1,357 @@
+"""One online DAgger loop for every learner: the controller's C_high and the end-to-end agents.
+
+Iteration ``i`` (0 = the offline stage):
+
+1. ``beta_i = beta_decay ** i`` (1 at iteration 0: pure expert) and the current weights go to the
+   collector workers (``DaggerTask.start_iteration``).
+2. The TorchRL collector runs the task's collection policy (each env step takes the expert's
+   action with probability beta); the task turns the frames into labelled samples
+   (``DaggerTask.to_samples``: C_high's (o_prev, o_curr, o_k, phi*, rho*) triples, or whole
+   episodes for a recurrent agent) and exactly ``offline_samples`` (i = 0) or
+   ``samples_per_iteration`` of them are aggregated into the replay buffer on disk. The buffer
+   holds at most ``buffer_size`` samples; once full, reservoir sampling keeps it a uniform sample
+   of everything aggregated so far (``topovln.train.samples.aggregate``), so every iteration,
+   the offline expert data included, keeps its share.
+3. ``offline_epochs`` (i = 0) or ``epochs`` epochs of AdamW on the whole aggregated buffer
+   (``DaggerTask.loss``).
+4. The task's evaluation (``DaggerTask.evaluate``), then a checkpoint.
+
+Resuming (same ``state_dir``) restarts at the iteration after the last checkpoint with the model,
+optimiser, RNG states and the buffer as they were then. The reservoir's draws are seeded per
+(run seed, iteration), so the resumed iteration writes the slots the killed one wrote, with the
+same samples where collection repeats them; samples it had written elsewhere are valid labelled
+data and stay.
+
+Example:
+    >>> task = ControllerTask(DaggerConfig.preset("cpu"))
+    >>> result = run_dagger(task, Path("runs/dagger"), seed=0)
+    >>> result.history[-1]["eval_success"]
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+from torchrl.data import ReplayBuffer
+
+from topovln.errors import require_at_least
+from topovln.train.checkpoint import BUFFER, load_checkpoint, save_checkpoint
+from topovln.train.samples import aggregate, make_buffer
+
+log = logging.getLogger(__name__)
+RESERVOIR_STREAM = 17  # the reservoir's draws: seeded by (run seed, iteration, this)
+
+
+@dataclass(frozen=True)
+class DaggerSchedule:
+    """The DAgger schedule and optimisation, shared by every learner's config."""
+
+    offline_samples: int = 24_000
+    """Samples collected with beta = 1 in iteration 0."""
+    iterations: int = 4
+    """DAgger iterations after the offline stage."""
+    samples_per_iteration: int = 6_000
+    """Samples aggregated by each DAgger iteration."""
+    beta_decay: float = 0.75
+    """p of beta_i = p ** i."""
+    offline_epochs: int = 4
+    """Epochs over the buffer after the offline stage."""
+    epochs: int = 1
+    """Epochs over the aggregated buffer after each DAgger iteration (E)."""
+    batch_size: int = 64
+    """Training batch size (samples)."""
+    lr: float = 1e-3
+    """AdamW learning rate."""
+    weight_decay: float = 1e-4
+    """AdamW weight decay."""
+    buffer_size: int = 48_000
+    """Most samples kept on disk; beyond it, reservoir sampling keeps a uniform share of every
+    iteration."""
+    fresh_samples: int = 1024
+    """Newly collected samples scored before training on them (generalisation to new states)."""
+    torch_threads: int = 1
+    """Torch threads of the training process (collector workers use one each)."""
+    device: str = "cpu"
+    """Where the learner trains ("cpu", "cuda", ...). Collection and evaluation run a CPU copy,
+    refreshed after each iteration's training."""
+
+    def __post_init__(self) -> None:
+        name = type(self).__name__
+        require_at_least(self, 0, "iterations", "epochs", "fresh_samples")
+        require_at_least(
+            self,
+            1,
+            "offline_samples",
+            "samples_per_iteration",
+            "offline_epochs",
+            "batch_size",
+            "buffer_size",
+            "torch_threads",
+        )
+        try:
+            torch.device(self.device)
+        except RuntimeError as e:
+            raise ValueError(
+                f"{name}.device={self.device!r}: expected a torch device such as 'cpu' or 'cuda'"
+            ) from e
+        if not 0 < self.beta_decay <= 1:
+            raise ValueError(f"{name}.beta_decay={self.beta_decay!r}: must be in (0, 1]")
+        if not self.lr > 0 or self.weight_decay < 0:
+            raise ValueError(
+                f"{name}: lr={self.lr!r} must be > 0 and weight_decay={self.weight_decay!r} >= 0"
+            )
+        if self.batch_size > min(self.offline_samples, self.buffer_size):
+            raise ValueError(
+                f"{name}.batch_size={self.batch_size} exceeds offline_samples or buffer_size"
+            )
+
+    def beta(self, iteration: int) -> float:
+        """beta_i = p ** i: the probability that a collection step takes the expert's action."""
+        return self.beta_decay**iteration
+
+    def samples(self, iteration: int) -> int:
+        """Samples aggregated by ``iteration``."""
+        return self.offline_samples if iteration == 0 else self.samples_per_iteration
+
+
+class DaggerTask(ABC):
+    """What one learner brings to :func:`run_dagger`; the loop owns everything else (buffer,
+    optimiser, schedule, checkpoints, resuming)."""
+
+    schedule: DaggerSchedule
+
+    @abstractmethod
+    def make_model(self) -> nn.Module:
+        """A fresh learner (on the CPU)."""
+
+    @abstractmethod
+    def make_loss(self, learner: nn.Module) -> nn.Module:
+        """``loss(batch) -> {"loss": ..., metric: ...}`` on a buffer batch; a loss with a
+        ``generator`` (augmentation draws) has its state checkpointed."""
+
+    @abstractmethod
+    def open_collection(self, model: nn.Module, seeds: list[int]) -> Any:
+        """The TorchRL collector over ``model`` (workers seeded by ``seeds``: one per worker and
+        one for the DAgger draws)."""
+
+    @abstractmethod
+    def workers(self) -> int:
+        """Collector workers (seeds: one each and one more for the DAgger draws)."""
+
+    @abstractmethod
+    def start_iteration(self, iteration: int, beta: float) -> None:
+        """Set beta (and any other switch) and send the weights to the collector workers."""
+
+    @abstractmethod
+    def to_samples(self, batch: TensorDictBase, iteration: int) -> TensorDictBase:
+        """Labelled samples (with an int64 ``iteration`` entry) from a collector batch."""
+
+    @abstractmethod
+    def score(self, model: nn.Module, samples: TensorDictBase) -> dict[str, float]:
+        """Metrics of the current model on samples it was not trained on yet."""
+
+    @abstractmethod
+    def evaluate(self, model: nn.Module, seed: int) -> dict[str, float]:
+        """The per-iteration evaluation (fixed episodes, seeded by ``seed``)."""
+
+    @abstractmethod
+    def export(self, model: nn.Module, path: Path) -> None:
+        """Write what evaluation loads (the model file) to ``path``."""
+
+    model_file: str = "model.pt"
+    """Name of the exported model file in the state directory."""
+
+    def close(self) -> None:  # noqa: B027 (optional hook: most tasks hold nothing more)
+        """Release what the task opened besides the collector (evaluation envs)."""
+
+
+@dataclass
+class TrainResult:
+    """What a run produced: per-iteration records, the model file and the buffer size."""
+
+    history: list[dict[str, float]]
+    model_path: Path
+    buffer_len: int
+
+    @property
+    def controller_path(self) -> Path:
+        """The model file (the name the controller's callers use)."""
+        return self.model_path
+
+
+def run_dagger(
+    task: DaggerTask,
+    state_dir: Path,
+    seed: int = 0,
+    on_iteration: Callable[[dict[str, float], list[dict[str, float]]], None] | None = None,
+) -> TrainResult:
+    """Run (or resume, from ``state_dir/checkpoint.pt``) the offline stage and the DAgger
+    iterations of ``task``; ``on_iteration(record, history)`` is called after each checkpoint."""
+    config = task.schedule
+    state_dir = Path(state_dir)
+    state_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(config.torch_threads)
+    model = task.make_model()  # what collects and is evaluated (CPU)
+    device = torch.device(config.device)
+    learner = model if device.type == "cpu" else copy.deepcopy(model).to(device)
+    loss_fn = task.make_loss(learner)
+    generator = getattr(loss_fn, "generator", None)
+    optimiser = torch.optim.AdamW(
+        learner.parameters(), lr=config.lr, weight_decay=config.weight_decay
+    )
+    buffer = make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size)
+    history: list[dict[str, float]] = []
+    start, frames_total, offered = 0, 0, 0
+    model_path = state_dir / task.model_file
+
+    state = load_checkpoint(state_dir)
+    if state is not None:
+        model.load_state_dict(state["model"])
+        learner.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimizer"])
+        if generator is not None and state.get("loss_rng") is not None:
+            generator.set_state(state["loss_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        buffer.loads(state_dir / BUFFER)
+        if len(buffer) != state["buffer_len"]:
+            # Killed between the buffer's metadata and the checkpoint: the samples are valid
+            # labelled data, so they are kept (this iteration aggregates its samples again).
+            log.warning(
+                "%s: the buffer holds %d samples, the checkpoint %d; keeping them all",
+                state_dir,
+                len(buffer),
+                state["buffer_len"],
+            )
+        start, frames_total, history = state["iteration"], state["frames"], state["history"]
+        offered = state.get("offered", state["buffer_len"])
+        log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
+    if start > config.iterations:
+        return TrainResult(history, model_path, len(buffer))
+
+    # Seeds of the envs and of the DAgger draws, per (run seed, first iteration, worker).
+    seeds = np.random.SeedSequence([seed, start]).generate_state(task.workers() + 1)
+    model.eval()  # batch norm and dropout off whenever the policy acts
+    collector = task.open_collection(model, [int(s) for s in seeds])
+    try:
+        batches = iter(collector)
+        for iteration in range(start, config.iterations + 1):
+            record: dict[str, float] = {"iteration": iteration, "beta": config.beta(iteration)}
+            task.start_iteration(iteration, config.beta(iteration))
+
+            # Collect exactly `target` labelled samples with the current policy.
+            target, added, frames, fresh = config.samples(iteration), 0, 0, []
+            reservoir = np.random.default_rng([seed, iteration, RESERVOIR_STREAM])
+            t0 = time.perf_counter()
+            samples = None
+            while added < target:
+                batch = next(batches)
+                frames += batch.numel()
+                new = task.to_samples(batch, iteration)[: target - added]
+                if not len(new):
+                    continue
+                samples = new
+                offered = aggregate(buffer, samples, config.buffer_size, offered, reservoir)
+                if sum(len(f) for f in fresh) < config.fresh_samples:
+                    fresh.append(samples[: config.fresh_samples].clone())
+                added += len(samples)
+            collect_s = time.perf_counter() - t0
+            frames_total += frames
+            record.update(
+                frames=frames,
+                frames_total=frames_total,
+                samples=added,
+                offered=offered,
+                buffer_len=len(buffer),
+                sample_bytes=int(samples[:1].bytes()),
+                collect_s=collect_s,
+                collect_fps=frames / collect_s,
+                **buffer_shares(buffer, iteration),
+            )
+            if fresh:
+                record.update(task.score(model, torch.cat(fresh)[: config.fresh_samples]))
+
+            # Train on the whole aggregated buffer.
+            epochs = config.offline_epochs if iteration == 0 else config.epochs
+            t0 = time.perf_counter()
+            record.update(train_epochs(learner, loss_fn, optimiser, buffer, epochs))
+            if learner is not model:
+                model.load_state_dict(learner.state_dict())
+            record.update(train_s=time.perf_counter() - t0)
+
+            t0 = time.perf_counter()
+            model.eval()
+            record.update(task.evaluate(model, seed + 1_000_003))
+            record["eval_s"] = time.perf_counter() - t0
+
+            history.append(record)
+            task.export(model, model_path)
+            save_checkpoint(
+                state_dir,
+                {
+                    "iteration": iteration + 1,
+                    "frames": frames_total,
+                    "history": history,
+                    "model": model.state_dict(),
+                    "optimizer": optimiser.state_dict(),
+                    "loss_rng": generator.get_state() if generator is not None else None,
+                    "torch_rng": torch.get_rng_state(),
+                    "buffer_len": len(buffer),
+                    "offered": offered,
+                },
+                buffer,
+            )
+            log.info(
+                "iteration %d: %s", iteration, " ".join(f"{k}={v:.4g}" for k, v in record.items())
+            )
+            if on_iteration is not None:
+                on_iteration(record, history)
+    finally:
+        collector.shutdown()
+        task.close()
+    return TrainResult(history, model_path, len(buffer))
+
+
+def buffer_shares(buffer: ReplayBuffer, last: int) -> dict[str, float]:
+    """The share of the buffer's samples from each iteration 0..last."""
+    its = buffer.storage[: len(buffer)].get("iteration")
+    counts = torch.bincount(its.reshape(-1), minlength=last + 1)
+    return {f"buffer_share_it{i}": float(c) / len(buffer) for i, c in enumerate(counts.tolist())}
+
+
+def train_epochs(
+    learner: nn.Module,
+    loss_fn: nn.Module,
+    optimiser: torch.optim.Optimizer,
+    buffer: ReplayBuffer,
+    epochs: int,
+) -> dict[str, float]:
+    """``epochs`` passes over the buffer; mean losses and metrics, and samples/s."""
+    learner.train()
+    device = next(learner.parameters()).device
+    steps = epochs * (len(buffer) // buffer.batch_size)
+    sums: dict[str, float] = {}
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        out = loss_fn(buffer.sample().to(device))
+        optimiser.zero_grad(set_to_none=True)
+        out["loss"].backward()
+        optimiser.step()
+        for key, value in out.items():
+            sums[key] = sums.get(key, 0.0) + float(value.detach())
+    learner.eval()
+    elapsed = time.perf_counter() - t0
+    metrics = {f"train_{k}": v / max(steps, 1) for k, v in sums.items()}
+    metrics["train_steps"] = steps
+    metrics["train_samples_per_s"] = steps * buffer.batch_size / max(elapsed, 1e-9)
+    return metrics
