@@ -13,8 +13,9 @@ collector batches and emits an episode when it ends (STOP or ``max_steps``), sto
 and padded to ``max_steps``: the egocentric view as uint8 RGB and float16 depth (already divided
 by the depth scale), the expert's action, the action taken before each step, the instruction
 tokens. Training runs the agent over whole episodes from a zero state (inflection-weighted
-cross-entropy, ``E2ELoss``); the per-iteration evaluation is SR / SPL-free success on the first
-``eval_episodes`` episodes of ``eval_split`` (val_seen: never val_unseen).
+cross-entropy, ``E2ELoss``); the per-iteration evaluation is the success rate (STOP within the
+goal radius) on the first ``eval_episodes`` episodes of ``eval_split`` (val_seen, never
+val_unseen).
 
 Example:
     >>> cfg = E2EDaggerConfig.preset("cpu")
