@@ -70,3 +70,17 @@ def killed_in_iteration_1(monkeypatch):
 
     monkeypatch.setattr(dagger, "train_epochs", train_epochs)
     return monkeypatch
+
+
+@pytest.fixture
+def stored_buffer():
+    """``stored_buffer(state_dir, config) -> (buffer, samples)``: a DAgger run's on-disk buffer
+    reopened, and every sample it holds."""
+    from topovln.train import make_buffer
+
+    def read(state_dir, config):
+        buffer = make_buffer(state_dir / "buffer", config.buffer_size, config.batch_size)
+        buffer.loads(state_dir / "buffer")
+        return buffer, buffer.storage[: len(buffer)].to_tensordict()
+
+    return read

@@ -7,18 +7,12 @@ from dataclasses import replace
 import pytest
 import torch
 
-from topovln.train import load_checkpoint, load_controller, make_buffer, train_controller
+from topovln.train import load_checkpoint, load_controller, train_controller
 from topovln.train.controller import DaggerConfig
 
 
-def stored(state_dir, config):
-    buffer = make_buffer(state_dir / "buffer", config.buffer_size, config.batch_size)
-    buffer.loads(state_dir / "buffer")
-    return buffer.storage[: len(buffer)].to_tensordict()
-
-
 def test_a_run_killed_mid_iteration_resumes_without_losing_data(
-    tiny_dagger, tmp_path, killed_in_iteration_1
+    tiny_dagger, tmp_path, killed_in_iteration_1, stored_buffer
 ):
     cfg = tiny_dagger
     with pytest.raises(RuntimeError, match="killed"):
@@ -29,7 +23,7 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(
     assert state["iteration"] == 1 and state["buffer_len"] == cfg.offline_samples
     assert state["offered"] == cfg.offline_samples
     assert [r["iteration"] for r in state["history"]] == [0]
-    before = stored(tmp_path, cfg)
+    _, before = stored_buffer(tmp_path, cfg)
     assert len(before) == cfg.offline_samples
 
     seen = []
@@ -42,7 +36,7 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(
     # iterations keep a share and the offline samples still there are intact.
     assert result.buffer_len == cfg.buffer_size
     assert result.history[1]["offered"] == cfg.offline_samples + cfg.samples_per_iteration
-    after = stored(tmp_path, cfg)
+    _, after = stored_buffer(tmp_path, cfg)
     its = after["iteration"]
     assert (its[cfg.offline_samples :] == 1).all()  # appended while there was room
     assert 0 < int((its == 0).sum()) < cfg.offline_samples

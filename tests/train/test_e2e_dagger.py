@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from topovln.modules.e2e import load_e2e
-from topovln.train import load_checkpoint, make_buffer
+from topovln.train import load_checkpoint
 from topovln.train.e2e import E2EDaggerConfig, train_e2e
 
 
@@ -37,13 +37,9 @@ def tiny_e2e(vln_setup, make_tiny_e2e_config) -> E2EDaggerConfig:
     )
 
 
-def stored(state_dir, config):
-    buffer = make_buffer(state_dir / "buffer", config.buffer_size, config.batch_size)
-    buffer.loads(state_dir / "buffer")
-    return buffer, buffer.storage[: len(buffer)].to_tensordict()
-
-
-def test_a_killed_run_resumes_without_losing_episodes(tiny_e2e, tmp_path, killed_in_iteration_1):
+def test_a_killed_run_resumes_without_losing_episodes(
+    tiny_e2e, tmp_path, killed_in_iteration_1, stored_buffer
+):
     cfg = tiny_e2e
     with pytest.raises(RuntimeError, match="killed"):
         train_e2e(cfg, tmp_path, seed=0)
@@ -51,7 +47,7 @@ def test_a_killed_run_resumes_without_losing_episodes(tiny_e2e, tmp_path, killed
 
     state = load_checkpoint(tmp_path)
     assert state["iteration"] == 1 and state["buffer_len"] == cfg.offline_samples
-    _, before = stored(tmp_path, cfg)
+    _, before = stored_buffer(tmp_path, cfg)
     assert (before["iteration"] == 0).all() and len(before) == cfg.offline_samples
     # Whole episodes: every stored one starts from the reset state and ends where its mask does.
     assert (before["prev_action"][:, 0] == -1).all()
@@ -73,7 +69,7 @@ def test_a_killed_run_resumes_without_losing_episodes(tiny_e2e, tmp_path, killed
     # 3 + 2 episodes offered to 4 slots: one appended, one through the reservoir.
     assert result.buffer_len == cfg.buffer_size
     assert result.history[1]["offered"] == cfg.offline_samples + cfg.samples_per_iteration
-    buffer, after = stored(tmp_path, cfg)
+    buffer, after = stored_buffer(tmp_path, cfg)
     its = after["iteration"]
     assert int(its[cfg.offline_samples]) == 1 and 2 <= int((its == 0).sum()) <= 3
     intact = its[: cfg.offline_samples] == 0

@@ -170,9 +170,9 @@ class E2EDaggerConfig(DaggerSchedule):
         )
 
 
-def with_vocabulary(config: E2EDaggerConfig) -> E2EDaggerConfig:
-    """``config`` with the agent's vocab_size set from the dataset (an error if it differs)."""
-    words = len(load_vocab(config.dataset).words)
+def with_vocabulary(config: E2EDaggerConfig, words: int) -> E2EDaggerConfig:
+    """``config`` with the agent's vocab_size set to the dataset's ``words`` (an error if it
+    differs)."""
     have = config.agent.vocab_size
     if have and have != words:
         raise ValueError(
@@ -187,7 +187,8 @@ class EpisodeAssembler:
 
     def __init__(self, length: int, depth_scale: float):
         self.length, self.depth_scale = length, depth_scale
-        self.partial: dict[tuple[int, int], list[TensorDict]] = {}
+        # (env stream, trajectory id) -> (instruction tokens, episode id, compact pieces)
+        self.partial: dict[tuple[int, int], tuple[torch.Tensor, torch.Tensor, list]] = {}
 
     def __call__(self, frames: TensorDictBase, iteration: int) -> TensorDict:
         streams = frames.reshape(-1, frames.shape[-1])
@@ -200,10 +201,15 @@ class EpisodeAssembler:
                 piece = stream[a:b]
                 key = (s, int(traj[a]))
                 if key not in self.partial:
-                    self.partial[key] = [piece[0].get(keys.INSTR_TOKENS).clone()]
-                self.partial[key].append(self._compact(piece))
+                    first = piece[0]
+                    self.partial[key] = (
+                        first.get(keys.INSTR_TOKENS).clone(),
+                        first.get(keys.EPISODE_ID).reshape(()).long(),
+                        [],
+                    )
+                self.partial[key][2].append(self._compact(piece))
                 if bool(piece[-1].get(("next", keys.DONE)).any()):
-                    done_episodes.append(self._finish(self.partial.pop(key), iteration))
+                    done_episodes.append(self._finish(*self.partial.pop(key), iteration))
         if not done_episodes:
             return TensorDict({}, batch_size=[0])
         return torch.stack(done_episodes)
@@ -220,12 +226,13 @@ class EpisodeAssembler:
             depth=view[..., 3:].to(torch.float16),
             expert=piece.get(keys.EXPERT_ACTION).reshape(-1).long(),
             action=piece.get(keys.ACTION).reshape(-1).long(),
-            episode_id=piece.get(keys.EPISODE_ID).reshape(-1).long(),
             batch_size=[len(piece)],
         )
 
-    def _finish(self, pieces: list, iteration: int) -> TensorDict:
-        tokens, steps = pieces[0], torch.cat(pieces[1:])
+    def _finish(
+        self, tokens: torch.Tensor, episode_id: torch.Tensor, pieces: list, iteration: int
+    ) -> TensorDict:
+        steps = torch.cat(pieces)
         # The action taken before each step: the frames' own ("e2e", "prev_action") was
         # overwritten by the policy with the action of that very step.
         taken = steps.get("action")
@@ -240,7 +247,7 @@ class EpisodeAssembler:
             prev_action=padded.get("prev_action"),
             mask=torch.arange(self.length) < n,
             tokens=tokens,
-            episode_id=steps.get("episode_id")[0],
+            episode_id=episode_id,
             length=torch.tensor(n),
             iteration=torch.tensor(iteration),
             batch_size=[],
@@ -303,9 +310,10 @@ class E2ETask(DaggerTask):
     model_file = "agent.pt"
 
     def __init__(self, config: E2EDaggerConfig):
-        self.config = self.schedule = with_vocabulary(config)
+        vocab = load_vocab(config.dataset)
+        self.config = self.schedule = with_vocabulary(config, len(vocab.words))
         self.dataset = open_dataset(config.dataset, config.maps_cache).config
-        self.vocab_digest = load_vocab(config.dataset).digest
+        self.vocab_digest = vocab.digest
         self.assembler = EpisodeAssembler(config.max_steps, config.agent.depth_scale)
         self._parts: tuple | None = None
         self._evaluation: TransformedEnv | None = None
