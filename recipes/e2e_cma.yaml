@@ -1,5 +1,5 @@
 # Train VLN-CE's cross-modal attention (CMA) end-to-end agent with DAgger (beta = 0.75^i, aggregated episodes,
-# inflection-weighted cross-entropy) on the cpu dataset; the same collectors, buffer and resume
+# inflection-weighted cross-entropy) on the R2R-scale benchmark; the same collectors, buffer and resume
 # code as the controller's DAgger. Encoders trained from scratch (no pretrained weights here).
 #   topovln run recipes/e2e_cma.yaml                         # cpu preset, ~15 min on 2 cores
 #   topovln run recipes/e2e_cma.yaml resume=runs/e2e_cma-<time>   # continue a run
@@ -10,6 +10,6 @@ preset: cpu
 seed: 0
 tracking: {backends: [csv, wandb]}
 export: models/e2e/cma.pt
-dataset: data/topovln-cpu
+dataset: data/topovln-r2r
 maps_cache: cache/maps
 agent: {variant: cma}

@@ -8,7 +8,7 @@ job: planner_eval
 name: planner_eval
 seed: 0
 tracking: {backends: [csv, wandb]}
-dataset: data/topovln-cpu
+dataset: data/topovln-r2r
 maps_cache: cache/maps
 models:
   - {name: GNN, checkpoint: models/planner/gnn.pt}

@@ -6,7 +6,7 @@ job: planner_eval
 name: planner_eval_neighbours
 seed: 0
 tracking: {backends: [csv, wandb]}
-dataset: data/topovln-cpu
+dataset: data/topovln-r2r
 maps_cache: cache/maps
 models:
   - {name: CMTP+nbr, checkpoint: models/planner/cmtp.pt, neighbours_only: true}

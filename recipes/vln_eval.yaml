@@ -13,7 +13,7 @@ job: vln_eval
 name: vln_eval
 seed: 0
 tracking: {backends: [csv, wandb]}
-dataset: data/topovln-cpu
+dataset: data/topovln-r2r
 maps_cache: cache/maps
 agents:
   - planner: {name: gnn, checkpoint: models/planner/gnn.pt}

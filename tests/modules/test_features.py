@@ -20,6 +20,7 @@ from topovln.modules.features import (
     PixelsExtractor,
     Views,
     build_extractor,
+    check_pretrained_for,
     label_metrics,
     load_encoder,
     map_features,
@@ -155,6 +156,24 @@ def test_extractors_and_their_digests(tmp_path):
     assert isinstance(pixels, PixelsExtractor) and pixels.dim == 32
     flat = pixels(pano[0, :1])[0].reshape(4, 2, 4)  # channels, rows, columns
     torch.testing.assert_close(flat[:, 0, 0], pano[0, 0, :8, :12].mean((0, 1)))
+
+
+def test_an_encoder_file_from_other_views_or_settings_is_refused(tmp_path):
+    cfg = tiny_config(tmp_path)
+    result = pretrain_encoder(replace(cfg, epochs=1), synthetic_views(8, 0), None, seed=0)
+    ours = {"dataset": "data/a", "dataset_config": "0123"}
+    save_encoder(cfg.encoder_path, result, ours)
+    with pytest.raises(ValueError, match="pretrained with other settings.*'epochs': \\(1, 12\\)"):
+        check_pretrained_for(cfg.encoder_path, cfg, ours)
+    check_pretrained_for(cfg.encoder_path, replace(cfg, epochs=1), ours)  # the same: accepted
+    other = {"dataset": "data/b", "dataset_config": "4567"}
+    with pytest.raises(
+        ValueError, match="pretrained on .*data/a.*, not .*data/b.*pretrain it again"
+    ):
+        check_pretrained_for(cfg.encoder_path, replace(cfg, epochs=1), other)
+    save_encoder(cfg.encoder_path, result)  # an older file: nothing recorded
+    with pytest.raises(ValueError, match="pretrained on unrecorded views"):
+        check_pretrained_for(cfg.encoder_path, replace(cfg, epochs=1), ours)
 
 
 def test_torchvision_backbone_names_what_is_missing(tmp_path, monkeypatch):

@@ -74,7 +74,7 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(
 
 
 def test_an_unknown_device_is_an_error(tiny_dagger):
-    with pytest.raises(ValueError, match="DaggerConfig.device='gpu0'"):
+    with pytest.raises(ValueError, match="DaggerConfig.device='gpu0': expected 'auto'"):
         replace(tiny_dagger, device="gpu0")
 
 

@@ -59,11 +59,15 @@ def matmul_gflops(device: torch.device, size: int = 1024, repeats: int = 20) -> 
     return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
 
 
-def real_batches_data(source: DatasetMaps, feat_dim: int, seed: int) -> PlannerData:
-    """The train split's samples on both map kinds, with random node features."""
+def real_batches_data(source: DatasetMaps, config: PlannerConfig, seed: int) -> PlannerData:
+    """The train split's samples on both map kinds as training loads them (instructions cut at
+    ``max_instr_len``, paths longer than ``n_traj_positions`` skipped), random node features."""
     rng = np.random.default_rng(seed)
     kinds = tuple(source.kinds)
-    samples, skipped = episode_samples(source.episodes("train"), kinds, max_tokens=128)
+    samples, skipped = episode_samples(
+        source.episodes("train"), kinds, config.max_instr_len, config.n_traj_positions
+    )
+    feat_dim = config.node_feat_dim
     maps, grids = {}, {}
     for scene in sorted({s.episode.scene_id for s in samples}):
         grids[scene] = source.grid(scene)
@@ -145,7 +149,7 @@ def bench_planner(
     train = PlannerTrainConfig.preset(preset)
     vocab = load_vocab(data)
     cfg = replace(train.planner, vocab_size=len(vocab.words))
-    samples = real_batches_data(source, cfg.node_feat_dim, seed)
+    samples = real_batches_data(source, cfg, seed)
     order = [r for r, _ in samples.batches(BATCH, np.random.default_rng(seed), train.bucket_pool)]
     plain = [r for r, _ in samples.batches(BATCH, np.random.default_rng(seed))]
     exact = replace(cfg, attention_dropout=0.1)

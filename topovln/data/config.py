@@ -12,8 +12,10 @@ Example:
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 
 from topovln.data.files import SPLITS
 from topovln.expert import ExpertConfig
@@ -162,6 +164,11 @@ class DatasetConfig:
             grid_cell=self.house.nav_cell,
             agent_radius=self.house.agent_radius,
         )
+
+    def digest(self) -> str:
+        """A short digest of the whole config (houses, maps, renderer, episode counts)."""
+        blob = json.dumps(asdict(self), sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def houses(self, split: str) -> int:
         """Number of houses of ``split``."""

@@ -44,10 +44,12 @@ def rollout_episodes(
     policy: TensorDictModuleBase,
     shares: Sequence[int],
     record: int = 0,
+    device: torch.device | None = None,
 ) -> list[EpisodeRun]:
     """Each env ``b`` of ``env`` (batch [B]) runs its first ``shares[b]`` episodes under
     ``policy`` (envs done early keep stepping; their extra episodes are dropped); the first
-    ``record`` episodes of each env keep their panoramas."""
+    ``record`` episodes of each env keep their panoramas. With ``device``, the policy (already
+    there) reads each step's tensordict on it and its actions return to the env's device."""
     n_envs = env.batch_size[0]
     if len(shares) != n_envs:
         raise ValueError(f"rollout_episodes: {len(shares)} shares for {n_envs} envs")
@@ -60,7 +62,10 @@ def rollout_episodes(
         live[b] = _start_run(td[b], record > 0)
     with torch.no_grad():
         while any(c < s for c, s in zip(count, shares, strict=True)):
-            td = policy(td).exclude(*transient)
+            if device is None:
+                td = policy(td).exclude(*transient)
+            else:
+                td = policy(td.to(device)).exclude(*transient).to(env.device or "cpu")
             td, next_td = env.step_and_maybe_reset(td)
             done = td["next", keys.DONE].reshape(n_envs)
             for b in range(n_envs):

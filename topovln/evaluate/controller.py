@@ -35,6 +35,7 @@ from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
 from topovln import keys
+from topovln.devices import check_device, resolve_device
 from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
 from topovln.evaluate.metrics import spl, wilson_interval
 from topovln.io import atomic_write_text
@@ -98,8 +99,12 @@ class ControllerEvalConfig:
     """One process per (house, task) env (ParallelEnv), or all in this process (SerialEnv)."""
     pictures: int = 1
     """Episodes pictured per (setting, split, task), from the split's first house."""
+    device: str = "auto"
+    """Where the controller runs: "auto" (CUDA when available), "cpu", "cuda", ... (the envs
+    stay on the CPU)."""
 
     def __post_init__(self) -> None:
+        check_device(self)
         if not self.checkpoint:
             raise ValueError("ControllerEvalConfig.checkpoint: give the path of a controller.pt")
         if self.backend not in ("serial", "parallel"):
@@ -141,6 +146,7 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
         ctrl_cfg = replace(ctrl_cfg, localisation_threshold=config.localisation_threshold)
     if config.rotation_ensemble is not None:
         ctrl_cfg = replace(ctrl_cfg, rotation_ensemble=config.rotation_ensemble)
+    device = resolve_device(config.device)
     rows: list[dict[str, Any]] = []
     for split, scenes in zip(SPLITS, (config.seen_scenes, config.unseen_scenes), strict=True):
         if not scenes:
@@ -150,7 +156,9 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
             for sigma2 in config.sigma2s:
                 policy = controller_policy(replace(ctrl_cfg, sigma2=sigma2), c_high, config.oracle)
                 env.set_seed(seed)
-                results = run_episodes(env, policy, config.episodes, record=config.pictures)
+                results = run_episodes(
+                    env, policy.to(device), config.episodes, config.pictures, device
+                )
                 rows += summarize(results, setting_name(sigma2), split)
                 _pictures(results, scenes[0], setting_name(sigma2), split, config, out_dir)
         finally:

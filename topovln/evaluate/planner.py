@@ -32,6 +32,7 @@ import torch
 
 from topovln.data.files import SPLITS, load_vocab
 from topovln.data.source import DatasetMaps
+from topovln.devices import check_device, resolve_device
 from topovln.evaluate.metrics import episode_metrics, summarize
 from topovln.io import atomic_write_text
 from topovln.maps import MAP_KINDS
@@ -94,8 +95,11 @@ class PlannerEvalConfig:
     attention_kind: str = "ag"
     # torch intra-op threads (0 keeps torch's default).
     threads: int = 0
+    # Where the models plan: "auto" (CUDA when available), "cpu", "cuda", ...
+    device: str = "auto"
 
     def __post_init__(self) -> None:
+        check_device(self)
         names = [m.name for m in self.models]
         if len(set(names)) != len(names):
             raise ValueError(f"PlannerEvalConfig.models: names repeat: {names}")
@@ -151,11 +155,12 @@ def plan_metrics(data: PlannerData, plans: list[np.ndarray]) -> list:
 def plan_attention(model: CMTP, data: PlannerData, row: int, plan: np.ndarray) -> np.ndarray:
     """First cross-modal layer's attention [len(plan), words] from the plan's nodes onto the
     instruction (mean over heads), with the whole plan as the trajectory."""
-    batch = data.collate([row])
+    device = next(model.parameters()).device
+    batch = data.collate([row]).to(device)
     context = model.encode(PlannerInputs.from_tensordict(batch))
-    prefix = torch.as_tensor(plan, dtype=torch.int64)[None]
+    prefix = torch.as_tensor(plan, dtype=torch.int64, device=device)[None]
     out = model.step(context, prefix, return_attention=True)
-    return out.attention[0].mean(0)[torch.as_tensor(plan)].numpy()
+    return out.attention[0].mean(0)[prefix[0]].cpu().numpy()
 
 
 def _cell(row: dict[str, Any], name: str, percent: bool) -> str:
@@ -230,6 +235,7 @@ def evaluate_planners(
         raise ValueError("PlannerEvalConfig.models is empty: list the checkpoints to evaluate")
     if config.threads:
         torch.set_num_threads(config.threads)
+    device = resolve_device(config.device)
     out_dir = Path(out_dir)
     vocab = load_vocab(config.dataset)
     extractors: dict[str, NodeFeatureExtractor] = {}
@@ -261,6 +267,7 @@ def evaluate_planners(
             {} if entry.neighbours_only is None else {"neighbours_only": entry.neighbours_only}
         )
         model, pcfg, fcfg, meta = load_planner(entry.checkpoint, decoding)
+        model = model.to(device)
         if entry.name == config.attention_model and not isinstance(model, CMTP):
             raise ValueError(
                 f"PlannerEvalConfig.attention_model={entry.name!r} is a "

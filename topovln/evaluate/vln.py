@@ -49,6 +49,7 @@ from topovln.data.episode import Episode
 from topovln.data.files import SPLITS, load_ground_truth, load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.data.vlnce import world_to_vlnce
+from topovln.devices import check_device, resolve_device
 from topovln.envs import NavEnvConfig
 from topovln.envs.rollout import EpisodeRun, call_workers, rollout_episodes
 from topovln.envs.vln import VLNEnv, VLNEnvConfig, episodes_of_worker
@@ -151,8 +152,12 @@ class VLNEvalConfig:
     """Bootstrap resamples of the non-rate intervals."""
     threads: int = 0
     """torch intra-op threads of the policy (0 keeps torch's default)."""
+    device: str = "auto"
+    """Where the policies run: "auto" (CUDA when available), "cpu", "cuda", ... The envs and the
+    panorama banks stay on the CPU (SAPIEN renders there); each step's inputs move across."""
 
     def __post_init__(self) -> None:
+        check_device(self)
         for name, values, allowed in (
             ("kinds", self.kinds, MAP_KINDS),
             ("splits", self.splits, SPLITS),
@@ -523,7 +528,8 @@ def _run_agents(
                 )
                 state = agent.policy.state if agent.policy is not None else None
                 agent_env = TransformedEnv(env, state) if state is not None else env
-                runs = rollout_episodes(agent_env, policy, shares, record)
+                device = resolve_device(config.device)
+                runs = rollout_episodes(agent_env, policy.to(device), shares, record, device)
                 out[i] = sorted(runs, key=lambda r: r.episode_id)
         finally:
             env.close()

@@ -60,5 +60,6 @@ class NodePanoramaBank:
         return out.reshape(nodes.shape)
 
     def gather(self, map_ids: torch.Tensor, nodes: torch.Tensor) -> torch.Tensor:
-        """float32 [..., K, H, W, 4]: the panoramas of ``nodes`` (zeros where -1)."""
-        return self.pano[self.rows(map_ids, nodes)]
+        """float32 [..., K, H, W, 4]: the panoramas of ``nodes`` (zeros where -1), on ``nodes``'
+        device (the bank stays in host memory; only the gathered rows move)."""
+        return self.pano[self.rows(map_ids.cpu(), nodes.cpu())].to(nodes.device)

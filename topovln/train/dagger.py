@@ -45,6 +45,7 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.data import ReplayBuffer
 
+from topovln.devices import check_device, make_deterministic, resolve_device
 from topovln.errors import require_at_least
 from topovln.train.checkpoint import BUFFER, load_checkpoint, save_checkpoint
 from topovln.train.samples import aggregate, make_buffer
@@ -82,9 +83,9 @@ class DaggerSchedule:
     """Newly collected samples scored before training on them (generalisation to new states)."""
     torch_threads: int = 1
     """Torch threads of the training process (collector workers use one each)."""
-    device: str = "cpu"
-    """Where the learner trains ("cpu", "cuda", ...). Collection and evaluation run a CPU copy,
-    refreshed after each iteration's training."""
+    device: str = "auto"
+    """Where the learner trains: "auto" (CUDA when available), "cpu", "cuda", ... Collection and
+    evaluation run a CPU copy, refreshed after each iteration's training."""
 
     def __post_init__(self) -> None:
         name = type(self).__name__
@@ -99,12 +100,7 @@ class DaggerSchedule:
             "buffer_size",
             "torch_threads",
         )
-        try:
-            torch.device(self.device)
-        except RuntimeError as e:
-            raise ValueError(
-                f"{name}.device={self.device!r}: expected a torch device such as 'cpu' or 'cuda'"
-            ) from e
+        check_device(self)
         if not 0 < self.beta_decay <= 1:
             raise ValueError(f"{name}.beta_decay={self.beta_decay!r}: must be in (0, 1]")
         if not self.lr > 0 or self.weight_decay < 0:
@@ -203,7 +199,8 @@ def run_dagger(
     state_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.torch_threads)
     model = task.make_model()  # what collects and is evaluated (CPU)
-    device = torch.device(config.device)
+    device = resolve_device(config.device)
+    make_deterministic(device)
     learner = model if device.type == "cpu" else copy.deepcopy(model).to(device)
     loss_fn = task.make_loss(learner)
     generator = getattr(loss_fn, "generator", None)

@@ -32,12 +32,14 @@ import torch
 
 from topovln.data.files import load_vocab
 from topovln.data.source import DatasetMaps
+from topovln.devices import check_device, make_deterministic, resolve_device
 from topovln.io import atomic_path
 from topovln.modules.features import (
     FeatureConfig,
     NodeFeatureExtractor,
     Views,
     build_extractor,
+    check_pretrained_for,
     house_views,
     pretrain_encoder,
     save_encoder,
@@ -116,8 +118,9 @@ class PlannerTrainConfig:
     resume: str | None = None
     # torch intra-op threads (0 keeps torch's default).
     threads: int = 0
-    # Where the model trains: "cpu", "cuda", "cuda:1", ... (checkpoints are saved for the CPU).
-    device: str = "cpu"
+    # Where the model trains: "auto" (CUDA when available), "cpu", "cuda", "cuda:1", ...
+    # (checkpoints are saved for the CPU).
+    device: str = "auto"
 
     def __post_init__(self) -> None:
         def bad(name: str, allowed: str) -> ValueError:
@@ -135,10 +138,7 @@ class PlannerTrainConfig:
         for name in ("prefixes_per_path", "bucket_pool"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
                 raise bad(name, "an integer >= 0")
-        try:
-            torch.device(self.device)
-        except RuntimeError as e:
-            raise bad("device", "a torch device such as 'cpu' or 'cuda'") from e
+        check_device(self)
         if self.batch_size < 2:
             raise bad("batch_size", ">= 2 (the GNN's BatchNorm needs two graphs per batch)")
         if not self.lr > 0:
@@ -158,21 +158,23 @@ class PlannerTrainConfig:
     @classmethod
     def preset(cls, name: str) -> PlannerTrainConfig:
         """ "paper": appendix B.1 (lr 2e-5, batch 16, 1024-d features, every plan step of every
-        path). "cpu": the cpu planner and features, 12 epochs at a higher learning rate (1e-3):
-        the cpu dataset gives only 16 steps per epoch and map kind (252 episodes), 2e-5 would
-        barely move the weights; 3 random plan steps per path and bucketed batches (about 5x
-        the episodes/s of exact teacher forcing, `topovln bench planner`)."""
+        path). "cpu": the cpu planner and features on the R2R-scale benchmark
+        (data/topovln-r2r, 10.8k train episodes x 2 map kinds), 3 epochs at a higher learning
+        rate (5e-4: a small model trained from scratch in 4k steps); 3 random plan steps per
+        path and bucketed batches (about 4x the episodes/s of exact teacher forcing,
+        `topovln bench planner`)."""
         if name == "paper":
             return cls()
         if name == "cpu":
             return cls(
+                dataset="data/topovln-r2r",
                 planner=PlannerConfig.preset("cpu"),
                 features=FeatureConfig.preset("cpu"),
-                epochs=12,
-                lr=1e-3,
+                epochs=3,
+                lr=5e-4,
                 prefixes_per_path=3,
                 bucket_pool=4,
-                threads=1,
+                threads=2,
             )
         raise ValueError(f"PlannerTrainConfig preset {name!r}: expected 'cpu' or 'paper'")
 
@@ -203,11 +205,12 @@ def pretrain_node_encoder(
             )
         return Views.concat(parts) if parts else None
 
+    make_deterministic(torch.device("cpu"))  # the encoder pretrains on the CPU
     start = time.perf_counter()
     train, val = views(train_seeds, config.extra_views_per_house), views(val_seeds, 0)
     render_s = time.perf_counter() - start
     result = pretrain_encoder(config, train, val, seed, log)
-    save_encoder(config.encoder_path, result)
+    save_encoder(config.encoder_path, result, pretrained_on(source))
     return {
         **result.metrics,
         "train_views": len(train),
@@ -217,13 +220,22 @@ def pretrain_node_encoder(
     }
 
 
+def pretrained_on(source: DatasetMaps) -> dict[str, str]:
+    """What an encoder pretrained on `source`'s train houses records: the folder and the digest
+    of the dataset's config (its houses, maps and renderer)."""
+    return {"dataset": str(source.root), "dataset_config": source.config.digest()}
+
+
 def node_extractor(
     config: FeatureConfig, source: DatasetMaps, seed: int, log: Log | None = None
 ) -> tuple[NodeFeatureExtractor, dict[str, float] | None]:
     """The configured extractor, and the pretraining metrics when the pretrained encoder's file
-    was missing and it was pretrained first (logged with the prefix "features/")."""
+    was missing and it was pretrained first (logged with the prefix "features/"). An existing
+    encoder file must have been pretrained on `source` with `config`'s settings."""
     metrics = None
-    if config.backbone == "pretrained" and not Path(config.encoder_path).is_file():
+    if config.backbone == "pretrained" and Path(config.encoder_path).is_file():
+        check_pretrained_for(config.encoder_path, config, pretrained_on(source))
+    elif config.backbone == "pretrained":
         prefixed = (
             None
             if log is None
@@ -314,7 +326,8 @@ def train_planner(
     )
     load_s = time.perf_counter() - load
 
-    device = torch.device(config.device)
+    device = resolve_device(config.device)
+    make_deterministic(device)
     model = build_planner(pcfg, seed).to(device)
     opt = torch.optim.AdamW(param_groups(model, config.weight_decay), lr=config.lr)
     steps_per_epoch = math.ceil(len(train) / config.batch_size)

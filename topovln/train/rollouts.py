@@ -53,12 +53,17 @@ class EpisodeResult:
 
 
 def run_episodes(
-    env: EnvBase, policy: TensorDictModuleBase, episodes: int, record: int = 0
+    env: EnvBase,
+    policy: TensorDictModuleBase,
+    episodes: int,
+    record: int = 0,
+    device: torch.device | None = None,
 ) -> list[EpisodeResult]:
     """The first ``episodes`` episodes of each env of ``env`` (batch [B]) under ``policy``.
 
     ``record``: the first this many episodes of each env keep a :class:`Trace`. Results are
-    ordered by env, then episode.
+    ordered by env, then episode. With ``device``, the policy (already there) reads each step's
+    tensordict on it and its outputs return to the env's device.
     """
     if len(env.batch_size) != 1:
         raise ValueError(
@@ -73,7 +78,7 @@ def run_episodes(
     td = env.reset()
     with torch.no_grad():
         while min(done_count) < episodes:
-            td = policy(td)
+            td = policy(td) if device is None else policy(td.to(device)).to(env.device or "cpu")
             for b, trace in enumerate(traces):
                 if trace is not None:
                     _record_step(trace, td[b])

@@ -20,6 +20,7 @@ from topovln.modules.features.module import NodeFeatureModule
 from topovln.modules.features.network import PanoramaFeatureNet
 from topovln.modules.features.pretrain import (
     PretrainResult,
+    check_pretrained_for,
     label_metrics,
     load_encoder,
     pretrain_encoder,
@@ -41,6 +42,7 @@ __all__ = [
     "build_extractor",
     "extract_node_features",
     "label_metrics",
+    "check_pretrained_for",
     "load_encoder",
     "map_features",
     "pretrain_encoder",

@@ -110,9 +110,9 @@ class FeatureConfig:
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> FeatureConfig:
-        """ "cpu": 128-d features from a narrow encoder (64 x 192 panoramas, two CPU cores; its
-        held-out metrics plateau after about 10 epochs on the cpu dataset); "paper": 1024-d
-        features (the GNN's input width in appendix B.1.1)."""
+        """ "cpu": 128-d features from a narrow encoder, pretrained for the R2R-scale benchmark
+        (its 61 train houses: map nodes + 50 random views each, 5 epochs; two CPU cores);
+        "paper": 1024-d features (the GNN's input width in appendix B.1.1)."""
         return preset_with_overrides(cls, PRESETS, name, overrides)
 
 
@@ -120,9 +120,10 @@ PRESETS: dict[str, FeatureConfig] = {
     "paper": FeatureConfig(),
     "cpu": FeatureConfig(
         feat_dim=128,
-        epochs=12,
+        epochs=5,
         conv_channels=(16, 32, 64, 128),
-        encoder_path="models/features/pretrained-cpu.pt",
+        encoder_path="models/features/pretrained-r2r.pt",
+        extra_views_per_house=50,
         pixels_size=(4, 12),
     ),
 }

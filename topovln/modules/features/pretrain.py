@@ -2,7 +2,7 @@
 
 Example:
     >>> result = pretrain_encoder(FeatureConfig.preset("cpu"), train_views, val_views, seed=0)
-    >>> save_encoder("models/features/pretrained-cpu.pt", result)  # doctest: +SKIP
+    >>> save_encoder("models/features/pretrained-r2r.pt", result)  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -27,6 +27,16 @@ from topovln.world.house import ROOM_TYPES
 FORMAT_VERSION = 1
 # The fields that shape the network and its inputs; the rest only steer pretraining.
 ARCH_FIELDS = ("feat_dim", "depth_scale", "conv_channels", "conv_kernels", "conv_strides")
+# What else shapes the pretrained weights: a file pretrained otherwise is not this recipe's.
+PRETRAIN_FIELDS = (
+    "epochs",
+    "batch_size",
+    "lr",
+    "weight_decay",
+    "extra_views_per_house",
+    "min_object_fraction",
+    "object_loss_weight",
+)
 EVAL_BATCH = 128
 
 
@@ -140,10 +150,15 @@ def pretrain_encoder(
     return PretrainResult(model, config, metrics)
 
 
-def save_encoder(path: str | os.PathLike[str], result: PretrainResult) -> Path:
-    """Write the encoder checkpoint atomically; returns the path."""
+def save_encoder(
+    path: str | os.PathLike[str], result: PretrainResult, trained_on: dict[str, str] | None = None
+) -> Path:
+    """Write the encoder checkpoint atomically; returns the path. ``trained_on`` names the views'
+    source (e.g. the dataset folder and its config digest), checked by
+    :func:`check_pretrained_for`."""
     path = Path(path)
     state = {
+        "trained_on": dict(trained_on or {}),
         "format": FORMAT_VERSION,
         "arch": {k: getattr(result.config, k) for k in ARCH_FIELDS},
         "room_types": list(ROOM_TYPES),
@@ -188,4 +203,38 @@ def load_encoder(
     model = PanoramaFeatureNet(net_config, len(ROOM_TYPES), len(OBJECT_NAMES))
     model.load_state_dict(state["state_dict"])
     model.eval().requires_grad_(False)
-    return model, {"metrics": state["metrics"], "digest": file_digest(path)}
+    meta = {
+        "metrics": state["metrics"],
+        "digest": file_digest(path),
+        "trained_on": state.get("trained_on", {}),
+        "pretrain_config": state.get("pretrain_config", {}),
+    }
+    return model, meta
+
+
+def check_pretrained_for(
+    path: str | os.PathLike[str], config: FeatureConfig, trained_on: dict[str, str]
+) -> None:
+    """A ``ValueError`` unless the encoder at ``path`` was pretrained on ``trained_on`` with
+    ``config``'s pretraining settings: an encoder file left from another dataset, another
+    version or other settings is never used silently in place of this recipe's."""
+    _, meta = load_encoder(path, config)
+    stored = meta["trained_on"]
+    again = (
+        "; pretrain it again (topovln run recipes/features_pretrain.yaml, or delete the file) "
+        "or set features.encoder_path to another file"
+    )
+    if stored != trained_on:
+        raise ValueError(
+            f"{path}: pretrained on {stored or 'unrecorded views'}, not {trained_on}{again}"
+        )
+    done = meta["pretrain_config"]
+    diff = {
+        k: (done.get(k), getattr(config, k))
+        for k in PRETRAIN_FIELDS
+        if done.get(k) != getattr(config, k)
+    }
+    if diff:
+        raise ValueError(
+            f"{path}: pretrained with other settings (stored, configured): {diff}{again}"
+        )
