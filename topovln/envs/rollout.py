@@ -62,10 +62,7 @@ def rollout_episodes(
         live[b] = _start_run(td[b], record > 0)
     with torch.no_grad():
         while any(c < s for c, s in zip(count, shares, strict=True)):
-            if device is None:
-                td = policy(td).exclude(*transient)
-            else:
-                td = policy(td.to(device)).exclude(*transient).to(env.device or "cpu")
+            td = act_on(policy, td, device).exclude(*transient)
             td, next_td = env.step_and_maybe_reset(td)
             done = td["next", keys.DONE].reshape(n_envs)
             for b in range(n_envs):
@@ -80,6 +77,14 @@ def rollout_episodes(
                     live[b] = _start_run(next_td[b], count[b] < record)
             td = next_td
     return runs
+
+
+def act_on(policy: TensorDictModuleBase, td, device: torch.device | None):
+    """``policy(td)`` run on ``device`` (already the policy's), its outputs back on ``td``'s
+    device; on the CPU (or None) nothing moves."""
+    if device is None or device.type == "cpu":
+        return policy(td)
+    return policy(td.to(device)).to(td.device or torch.device("cpu"))
 
 
 def transient_keys(policy: TensorDictModuleBase, env: EnvBase) -> list:

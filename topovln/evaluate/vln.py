@@ -511,6 +511,7 @@ def _run_agents(
     out: list[list[EpisodeRun]] = [[] for _ in agents]
     workers = min(config.workers, len(episodes))
     record = math.ceil(config.pictures / workers) if config.pictures else 0
+    device = resolve_device(config.device)
     for group_needs, members in groups.items():
         for i in members:
             ensure_node_features(source, agents[i], [kind], scenes)
@@ -528,7 +529,6 @@ def _run_agents(
                 )
                 state = agent.policy.state if agent.policy is not None else None
                 agent_env = TransformedEnv(env, state) if state is not None else env
-                device = resolve_device(config.device)
                 runs = rollout_episodes(agent_env, policy.to(device), shares, record, device)
                 out[i] = sorted(runs, key=lambda r: r.episode_id)
         finally:

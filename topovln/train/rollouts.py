@@ -24,6 +24,7 @@ from torchrl.envs import EnvBase
 
 from topovln import keys
 from topovln.envs.plan_follow import METRICS, TASK_ID, TASK_KIND, TASK_PLAN_POSITIONS, TASK_SCENE
+from topovln.envs.rollout import act_on
 
 
 @dataclass
@@ -78,7 +79,7 @@ def run_episodes(
     td = env.reset()
     with torch.no_grad():
         while min(done_count) < episodes:
-            td = policy(td) if device is None else policy(td.to(device)).to(env.device or "cpu")
+            td = act_on(policy, td, device)
             for b, trace in enumerate(traces):
                 if trace is not None:
                     _record_step(trace, td[b])
