@@ -21,6 +21,10 @@ BENCHES: dict[str, tuple[str, str]] = {
         "topovln.bench.controller:bench_controller",
         "DAgger collection frames/s (1 and 2 workers), C_high train samples/s",
     ),
+    "scene": (
+        "topovln.bench.scene:bench_scene",
+        "a house exported to .glb and loaded back: grid IoU, geodesic error, panorama PSNR",
+    ),
     "vln": ("topovln.bench.vln:bench_vln", "VLN evaluation: env steps/s, policy ms, agent steps/s"),
 }
 

@@ -19,7 +19,7 @@ def bench_maps(scene_seed: int = 0, preset: str = "cpu", seed: int = 0) -> dict:
     timings: dict[str, float] = {}
     start = time.perf_counter()
     house = generate_house(scene_seed)
-    grid = NavGrid.from_house(house)
+    grid = NavGrid.from_scene(house)
     timings["house_and_grid"] = time.perf_counter() - start
     t = time.perf_counter()
     sim = Simulator(house, cfg.sim, grid)

@@ -80,7 +80,7 @@ class DatasetMaps:
     def grid(self, scene_id: str) -> NavGrid:
         if scene_id not in self._grids:
             h = self.config.house
-            self._grids[scene_id] = NavGrid.from_house(
+            self._grids[scene_id] = NavGrid.from_scene(
                 self.house(scene_id), h.nav_cell, h.agent_radius
             )
         return self._grids[scene_id]

@@ -118,7 +118,7 @@ class NavEnv(EnvBase):
         """Make ``house`` the scene of the next episode; task envs whose episodes change houses
         call it from ``_task_reset``. Each house's grid and simulator are built once and kept."""
         if house.seed not in self._scenes:
-            grid = NavGrid.from_house(house, self.config.grid_cell, self.config.agent_radius)
+            grid = NavGrid.from_scene(house, self.config.grid_cell, self.config.agent_radius)
             self._scenes[house.seed] = (house, grid, Simulator(house, self.config.sim, grid))
         self.house, self.grid, self.sim = self._scenes[house.seed]
         self._pano_xy = None  # the same position in another house is another panorama
@@ -152,8 +152,8 @@ class NavEnv(EnvBase):
     def _checked_pose(self, xy: np.ndarray, heading: float) -> AgentState:
         if not np.all(np.isfinite(xy)) or not self.grid.is_navigable(xy):
             raise ValueError(
-                f"NavEnv reset: position {tuple(np.round(xy, 3))} is not navigable in house "
-                f"{self.house.seed} (inside a wall or furniture, or outside the house)"
+                f"NavEnv reset: position {tuple(np.round(xy, 3))} is not navigable in "
+                f"{self.house.name} (inside a wall or furniture, or off the floor)"
             )
         try:
             return AgentState(float(xy[0]), float(xy[1]), heading)

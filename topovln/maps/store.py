@@ -65,7 +65,7 @@ class MapStore:
                 return {kind: TopoMap.load(p) for kind, p in paths.items()}
         from topovln.sim import Simulator  # SAPIEN only when a build is needed
 
-        grid = NavGrid.from_house(house, self.grid_cell, self.agent_radius)
+        grid = NavGrid.from_scene(house, self.grid_cell, self.agent_radius)
         sim = Simulator(house, self.sim_config, grid)
         maps, _ = build_maps(house, sim, grid, self.config, seed, scene_id)
         for kind, topo in maps.items():

@@ -1,16 +1,20 @@
-"""Build a SAPIEN scene (visual bodies only) from a :class:`~topovln.world.house.House`.
+"""Build a SAPIEN scene (visual bodies only) from a :class:`~topovln.world.house.House` or a
+:class:`~topovln.world.mesh_scene.MeshScene`.
 
 Collisions are answered by the navigation grid, so the scene holds render bodies and lights only.
 There is one render entity per semantic class (floor, wall, ceiling, door frame, each furniture
 category present), each a single merged triangle mesh (see :mod:`topovln.sim.mesh` for why) whose
 vertices pick their colour and roughness from a shared palette texture. A lookup table indexed by
 the entity's ``per_scene_id`` (what the camera's segmentation channel reports) gives the semantic
-id of every pixel.
+id of every pixel. A house becomes :class:`~topovln.world.mesh_scene.MeshPart` surfaces first
+(``house_parts``), so a house and a mesh file reach SAPIEN through the same code
+(``scene_from_parts``) and a house exports to .glb from the very meshes SAPIEN renders.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +30,7 @@ from topovln.world.house import (
     House,
     category_id,
 )
+from topovln.world.mesh_scene import MeshPart, MeshScene
 
 CEILING_RGB: RGB = (0.95, 0.95, 0.93)
 DOOR_FRAME_RGB: RGB = (0.45, 0.3, 0.2)
@@ -130,13 +135,13 @@ class _Palette:
         self._index: dict[tuple[RGB, float], int] = {}
 
     def uv(self, rgb: RGB, roughness: float, n_vertices: int) -> np.ndarray:
+        """Texture coordinates in texel units along u; the caller divides by ``len(self)``."""
         key = (tuple(float(c) for c in rgb), float(roughness))
         i = self._index.setdefault(key, len(self._index))
         return np.tile(np.array([[i + 0.5, 0.5]], dtype=np.float32), (n_vertices, 1))
 
-    def material(self) -> sapien.render.RenderMaterial:
-        """The one material every shape uses; call after the last ``uv``. Texture u was written
-        in texel units; the caller divides by ``len(self)``."""
+    def textures(self) -> tuple[np.ndarray, np.ndarray]:
+        """(colour, roughness) float32 [1, N, 4] textures; call after the last ``uv``."""
         if len(self._index) > MAX_PALETTE:
             raise ValueError(f"the house has {len(self._index)} surfaces, at most {MAX_PALETTE}")
         texels = np.ones((1, len(self._index), 4), dtype=np.float32)
@@ -144,29 +149,27 @@ class _Palette:
         for (rgb, r), i in self._index.items():
             texels[0, i, :3] = rgb
             rough[0, i, :] = r
-        mat = sapien.render.RenderMaterial(
-            base_color=[1.0, 1.0, 1.0, 1.0], metallic=0.0, specular=0.2
-        )
-        mat.base_color_texture = _texture(texels)
-        mat.roughness_texture = _texture(rough)
-        return mat
+        return texels, rough
 
     def __len__(self) -> int:
         return len(self._index)
 
 
-def _texture(texels: np.ndarray) -> sapien.render.RenderTexture2D:
-    # Nearest filtering keeps each texel's value exact (no blending with its neighbours).
-    return sapien.render.RenderTexture2D(texels, "R32G32B32A32Sfloat", 1, "nearest", "edge")
+def _texture(texels: np.ndarray, filtering: str) -> sapien.render.RenderTexture2D:
+    fmt = "R8G8B8A8Unorm" if texels.dtype == np.uint8 else "R32G32B32A32Sfloat"
+    data = texels if texels.dtype == np.uint8 else texels.astype(np.float32)
+    return sapien.render.RenderTexture2D(np.ascontiguousarray(data), fmt, 1, filtering, "repeat")
 
 
-def build_scene(house: House) -> HouseScene:
-    """A SAPIEN scene of ``house``: room floors, walls, ceiling, door frames, furniture, lights.
+def house_parts(house: House) -> list[MeshPart]:
+    """The surfaces of ``house`` (floors, walls, ceiling, door frames, furniture): one merged
+    mesh per semantic class, all sharing one palette texture of exact (float32) colours. The
+    SAPIEN scene and the exported .glb (:mod:`topovln.sim.export`) are both built from these.
 
     Example:
-        >>> built = build_scene(generate_house(seed=0))
-        >>> int(built.semantic_lut.max()) >= 10  # some furniture
-        True
+        >>> parts = house_parts(generate_house(seed=0))
+        >>> parts[0].name
+        'semantic_1'
     """
     palette = _Palette()
     meshes: dict[int, list[Mesh]] = defaultdict(list)  # semantic id -> world-frame meshes
@@ -183,23 +186,72 @@ def build_scene(house: House) -> HouseScene:
             mesh = part_mesh(part).transformed(f.yaw, (f.x, f.y, 0.0))
             add(category_id(f.category), mesh, part.rgb, f.material.roughness)
 
-    material = palette.material()
-    scene = sapien.Scene()
-    lut = {}
+    colour, roughness = palette.textures()
+    out = []
     for sem in sorted(meshes):
         mesh = Mesh.concat(meshes[sem])
         uv = np.concatenate(uvs[sem]) / np.array([len(palette), 1.0], dtype=np.float32)
+        out.append(
+            MeshPart(
+                f"semantic_{sem}",
+                mesh.vertices,
+                mesh.triangles,
+                mesh.normals,
+                uv.astype(np.float32),
+                colour,
+                roughness,
+                base_color=(1.0, 1.0, 1.0, 1.0),
+                semantic=sem,
+            )
+        )
+    return out
+
+
+def _material(part: MeshPart, cache: dict[int, sapien.render.RenderTexture2D]):
+    """The SAPIEN material of ``part``; textures shared between parts are uploaded once.
+    Nearest filtering keeps a palette texel's value exact (float palettes); image textures
+    (uint8, e.g. loaded from a file) are filtered linearly."""
+
+    def texture(arr: np.ndarray) -> sapien.render.RenderTexture2D:
+        if id(arr) not in cache:
+            cache[id(arr)] = _texture(arr, "linear" if arr.dtype == np.uint8 else "nearest")
+        return cache[id(arr)]
+
+    mat = sapien.render.RenderMaterial(
+        base_color=list(part.base_color),
+        metallic=part.metallic,
+        roughness=part.roughness,
+        specular=0.2,
+    )
+    if part.uv is not None and part.texture is not None:
+        mat.base_color_texture = texture(part.texture)
+    if part.uv is not None and part.roughness_texture is not None:
+        mat.roughness_texture = texture(part.roughness_texture)
+    return mat
+
+
+def scene_from_parts(parts: Sequence[MeshPart]) -> HouseScene:
+    """A SAPIEN scene of ``parts`` (one render entity each) with the lights every scene uses."""
+    scene = sapien.Scene()
+    lut = {}
+    textures: dict[int, sapien.render.RenderTexture2D] = {}
+    for part in parts:
+        uv = part.uv if part.uv is not None else np.zeros((len(part.vertices), 2), np.float32)
         body = sapien.render.RenderBodyComponent()
         body.attach(
             sapien.render.RenderShapeTriangleMesh(
-                mesh.vertices, mesh.triangles, mesh.normals, uv, material
+                np.ascontiguousarray(part.vertices, dtype=np.float32),
+                np.ascontiguousarray(part.triangles, dtype=np.uint32),
+                np.ascontiguousarray(part.normals, dtype=np.float32),
+                np.ascontiguousarray(uv, dtype=np.float32),
+                _material(part, textures),
             )
         )
         entity = sapien.Entity()
-        entity.name = f"semantic_{sem}"
+        entity.name = part.name
         entity.add_component(body)
         scene.add_entity(entity)
-        lut[entity.per_scene_id] = sem
+        lut[entity.per_scene_id] = part.semantic
 
     scene.set_ambient_light(list(AMBIENT))
     for direction, colour in LIGHTS:
@@ -208,3 +260,15 @@ def build_scene(house: House) -> HouseScene:
     for sid, sem in lut.items():
         table[sid] = sem
     return HouseScene(scene, table)
+
+
+def build_scene(scene: House | MeshScene) -> HouseScene:
+    """A SAPIEN scene of a house (room floors, walls, ceiling, door frames, furniture) or of a
+    mesh scene (its parts with their own materials), with the lights.
+
+    Example:
+        >>> built = build_scene(generate_house(seed=0))
+        >>> int(built.semantic_lut.max()) >= 10  # some furniture
+        True
+    """
+    return scene_from_parts(scene.parts if isinstance(scene, MeshScene) else house_parts(scene))

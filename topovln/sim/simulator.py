@@ -28,6 +28,7 @@ from topovln.sim.rig import Panorama, PanoramaConfig, PanoramaRig
 from topovln.sim.scene import build_scene
 from topovln.world.geometry import FORWARD_M
 from topovln.world.house import House
+from topovln.world.mesh_scene import MeshScene
 
 
 @dataclass(frozen=True)
@@ -70,15 +71,15 @@ class SimConfig:
 
 
 class Simulator:
-    """Renders panoramas of ``house`` and moves an agent on ``navgrid``.
+    """Renders panoramas of ``house`` (a house or a mesh scene) and moves an agent on ``navgrid``.
 
-    ``navgrid`` defaults to ``NavGrid.from_house(house)``. ``renders`` counts panoramas actually
+    ``navgrid`` defaults to ``NavGrid.from_scene(house)``. ``renders`` counts panoramas actually
     rendered (cache misses included, hits not); ``cache`` exposes hit and miss counters.
     """
 
     def __init__(
         self,
-        house: House,
+        house: House | MeshScene,
         config: SimConfig | None = None,
         navgrid: SegmentChecker | None = None,
     ) -> None:
@@ -87,7 +88,7 @@ class Simulator:
         if navgrid is None:
             from topovln.world.navgrid import NavGrid
 
-            navgrid = NavGrid.from_house(house)
+            navgrid = NavGrid.from_scene(house)
         self.navgrid = navgrid
         self.rig = PanoramaRig(build_scene(house), config.pano)
         self.cache: RenderCache[Panorama] | None = (

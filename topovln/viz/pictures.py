@@ -31,7 +31,7 @@ def render_pictures(
 ) -> list[Path]:
     """Write ``plan.png`` (with the panorama points marked) and ``pano_<i>.png`` strips."""
     out = Path(out)
-    grid = NavGrid.from_house(house)
+    grid = NavGrid.from_scene(house)
     sim = simulator or Simulator(house, sim_config or SimConfig(), grid)
     rng = np.random.default_rng([seed, house.seed])
     xy = grid.sample_navigable(rng, points)

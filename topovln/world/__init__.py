@@ -1,4 +1,4 @@
-"""Procedural houses and their navigation grid (pure numpy; no simulator).
+"""Scenes (procedural houses, mesh files) and their navigation grid (numpy; no simulator).
 
 Example:
     >>> import numpy as np
@@ -23,6 +23,13 @@ from topovln.world.house import (
     scene_id,
 )
 from topovln.world.house_io import load_house, save_house
+from topovln.world.mesh_scene import (
+    MeshScene,
+    MeshSceneConfig,
+    is_mesh_scene,
+    load_mesh_scene,
+    load_scene_file,
+)
 from topovln.world.navgrid import NavGrid
 
 __all__ = [
@@ -33,11 +40,16 @@ __all__ = [
     "House",
     "HouseConfig",
     "Material",
+    "MeshScene",
+    "MeshSceneConfig",
     "NavGrid",
     "Room",
     "WallSegment",
     "category_id",
     "generate_house",
+    "is_mesh_scene",
+    "load_mesh_scene",
+    "load_scene_file",
     "load_house",
     "save_house",
     "scene_id",

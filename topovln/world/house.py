@@ -187,6 +187,11 @@ class House:
     def area(self) -> float:
         return sum(r.area for r in self.rooms)
 
+    @property
+    def name(self) -> str:
+        """How messages name the house: its scene id."""
+        return scene_id(self.seed)
+
     def room(self, room_id: int) -> Room:
         return self.rooms[room_id]
 

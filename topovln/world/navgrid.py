@@ -143,6 +143,15 @@ class NavGrid:
         origin = ((kx0 + 0.5) * cell, (ky0 + 0.5) * cell)
         return cls(inflate(occ, cell, agent_radius), origin, cell, agent_radius, occ)
 
+    @classmethod
+    def from_scene(cls, scene, cell: float = 0.05, agent_radius: float = 0.18) -> NavGrid:
+        """The grid of a :class:`House` (:meth:`from_house`) or of any other scene, such as a
+        :class:`~topovln.world.mesh_scene.MeshScene`, by its own ``navgrid(cell, agent_radius)``
+        (from its geometry)."""
+        if isinstance(scene, House):
+            return cls.from_house(scene, cell, agent_radius)
+        return scene.navgrid(cell, agent_radius)
+
     # --- coordinates -------------------------------------------------------------------------
     @property
     def shape(self) -> tuple[int, int]:
