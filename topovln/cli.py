@@ -32,8 +32,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("topovln.cli:add_run", "run a recipe: topovln run RECIPE [key=value ...]"),
     "recipes": ("topovln.cli:add_recipes", "list the recipes in recipes/ with their jobs"),
     "bench": ("topovln.bench.cli:add", "benchmarks printing JSON: topovln bench env|maps|..."),
-    "render": ("topovln.commands.render:add", "house plan and RGB-D panoramas as PNG files"),
-    "maps": ("topovln.commands.maps:add", "topological maps of a house: build | stats | show"),
+    "render": ("topovln.commands.render:add", "scene plan and RGB-D panoramas as PNG files"),
+    "maps": ("topovln.commands.maps:add", "topological maps of a scene: build | stats | show"),
+    "scene": ("topovln.commands.scene:add", "scenes as mesh files: export | info"),
     "data": ("topovln.commands.data:add", "VLN-CE episode datasets: build | stats | show"),
     "navigate": ("topovln.commands.navigate:add", "run and picture one episode of a VLN agent"),
 }

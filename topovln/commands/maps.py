@@ -1,10 +1,14 @@
-"""``topovln maps build | stats | show``: one house's maps from the command line."""
+"""``topovln maps build | stats | show``: one scene's maps from the command line (a scene without
+room labels, such as a mesh file, gets its AG map only: the designer map places nodes by room)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
+
+from topovln.commands.scenes import add_scene_args, scene_from_args
 
 
 def add(parser: argparse.ArgumentParser) -> None:
@@ -15,7 +19,7 @@ def add(parser: argparse.ArgumentParser) -> None:
         ("show", "draw the maps over the house plan (PNG)"),
     ):
         p = sub.add_parser(name, help=help, description=help)
-        p.add_argument("--scene-seed", type=int, required=True, help="house seed (>= 0)")
+        add_scene_args(p)
         p.add_argument("--cache", default="cache/maps", help="map store (default cache/maps)")
         p.add_argument(
             "--preset",
@@ -30,22 +34,19 @@ def add(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from topovln.jobs.maps import MapsJobConfig, house_map_stats
+    from topovln.jobs.maps import MapsJobConfig, scene_map_stats
     from topovln.maps import MapStore
     from topovln.viz.maps import draw_exploration, draw_map
     from topovln.viz.pictures import write_png
-    from topovln.world import generate_house, scene_id
 
-    if args.scene_seed < 0:
-        raise ValueError(f"--scene-seed {args.scene_seed}: seeds are >= 0")
     cfg = MapsJobConfig.preset(args.preset)
-    house = generate_house(args.scene_seed)
-    sid = scene_id(args.scene_seed)
-    maps = MapStore(args.cache, cfg.maps, cfg.sim).get(house, sid, args.seed)
+    house, sid = scene_from_args(args)
+    maps_cfg = cfg.maps if house.rooms else replace(cfg.maps, kinds=("ag",))  # no room labels
+    maps = MapStore(args.cache, maps_cfg, cfg.sim).get(house, sid, args.seed)
     if args.action == "build":
         print(json.dumps({k: str(Path(args.cache) / sid / f"{k}.npz") for k in maps}))
     elif args.action == "stats":
-        print(json.dumps(house_map_stats(args.scene_seed, maps), sort_keys=True))
+        print(json.dumps(scene_map_stats(house, maps), sort_keys=True))
     else:
         out = Path(args.out or f"maps-{sid}")
         paths = [

@@ -1,14 +1,15 @@
-"""``topovln render --scene-seed N --out DIR``: house plan and RGB-D panoramas as PNG files."""
+"""``topovln render --scene-seed N | --scene FILE --out DIR``: the scene's plan and RGB-D
+panoramas as PNG files."""
 
 from __future__ import annotations
 
 import argparse
 
+from topovln.commands.scenes import add_scene_args, scene_from_args
+
 
 def add(parser: argparse.ArgumentParser) -> None:
-    which = parser.add_mutually_exclusive_group(required=True)
-    which.add_argument("--scene-seed", type=int, help="house seed (>= 0)")
-    which.add_argument("--house", help="a house JSON file (as written by save_house)")
+    add_scene_args(parser, house_json=True)
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--points", type=int, default=3, help="panoramas to render (default 3)")
     parser.add_argument("--preset", choices=("cpu", "paper"), default="cpu", help="panorama size")
@@ -19,16 +20,10 @@ def add(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from topovln.sim import PanoramaConfig, SimConfig
     from topovln.viz.pictures import render_pictures
-    from topovln.world import generate_house, load_house
 
     if args.points < 1:
         raise ValueError(f"--points {args.points}: render at least one panorama")
-    if args.house is not None:
-        house = load_house(args.house)
-    elif args.scene_seed < 0:
-        raise ValueError(f"--scene-seed {args.scene_seed}: seeds are >= 0")
-    else:
-        house = generate_house(args.scene_seed)
+    house, _ = scene_from_args(args)
     paths = render_pictures(
         house, args.out, args.points, args.seed, SimConfig(pano=PanoramaConfig.preset(args.preset))
     )

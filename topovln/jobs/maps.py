@@ -16,7 +16,7 @@ from topovln.recipes import Recipe, register_job
 from topovln.sim import PanoramaConfig, SimConfig
 from topovln.tracking import Run, progress
 from topovln.viz.maps import draw_exploration, draw_map
-from topovln.world import NavGrid, generate_house, scene_id
+from topovln.world import House, MeshScene, NavGrid, generate_house, scene_id
 
 
 @dataclass(frozen=True)
@@ -44,9 +44,9 @@ class MapsJobConfig:
         return cls(sim=SimConfig(pano=PanoramaConfig.preset(name)))
 
 
-def house_map_stats(seed: int, maps: dict) -> dict:
-    """Statistics of each map of house ``seed`` (see :func:`topovln.maps.stats.map_stats`)."""
-    grid = NavGrid.from_house(generate_house(seed))
+def scene_map_stats(scene: House | MeshScene, maps: dict) -> dict:
+    """Statistics of each map of ``scene`` (see :func:`topovln.maps.stats.map_stats`)."""
+    grid = NavGrid.from_scene(scene)
     follower = ExpertFollower(ExpertPlanner(grid))
     return {kind: map_stats(topo, grid, follower) for kind, topo in maps.items()}
 
@@ -78,7 +78,7 @@ def run_maps(recipe: Recipe[MapsJobConfig], run: Run) -> dict:
     for step, seed in enumerate(progress(cfg.scene_seeds, desc="maps")):
         house = generate_house(seed)
         maps = store.get(house, scene_id(seed), recipe.seed)
-        stats = house_map_stats(seed, maps)
+        stats = scene_map_stats(house, maps)
         for kind, s in stats.items():
             run.log_scalars({f"maps/{kind}/{k}": float(v) for k, v in s.items()}, step=step)
             rows.append({"scene_seed": seed, "map": kind, **s})

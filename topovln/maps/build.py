@@ -22,6 +22,7 @@ from topovln.maps.exploration import ExplorationConfig, Trajectory, explore
 from topovln.maps.reachability import ReachabilityConfig
 from topovln.maps.topomap import MAP_KINDS, TopoMap
 from topovln.world.house import House
+from topovln.world.mesh_scene import MeshScene
 from topovln.world.navgrid import NavGrid
 
 FORMAT_SALT = "topovln-maps-v1"
@@ -54,7 +55,9 @@ class MapsConfig:
             )
 
 
-def maps_key(house: House, config: MapsConfig, render_signature: dict, seed: int) -> str:
+def maps_key(
+    house: House | MeshScene, config: MapsConfig, render_signature: dict, seed: int
+) -> str:
     """Digest of every input of a house's maps: the house, the config, the renderer, the seed."""
     blob = json.dumps(
         {
@@ -85,7 +88,7 @@ class _Timer:
 
 
 def build_maps(
-    house: House,
+    house: House | MeshScene,
     simulator,
     grid: NavGrid,
     config: MapsConfig,
@@ -98,6 +101,11 @@ def build_maps(
     ``simulator`` renders the node panoramas (anything with ``render(xy)`` returning an object
     with ``rgb`` and ``depth``). ``timings``, if given, receives seconds per phase.
     """
+    if "predefined" in config.kinds and not house.rooms:
+        raise ValueError(
+            f"{scene_id}: the scene has no room labels, which the predefined (designer) map "
+            "places its nodes by; build its AG map only (maps kinds [ag])"
+        )
     timed = _Timer(timings)
     rng = np.random.default_rng([seed, house.seed])
     planner = ExpertPlanner(grid, config.expert)

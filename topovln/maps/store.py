@@ -19,6 +19,7 @@ from topovln.io import atomic_write_text, file_digest
 from topovln.maps.build import MapsConfig, build_maps, maps_key
 from topovln.maps.topomap import TopoMap
 from topovln.world.house import House
+from topovln.world.mesh_scene import MeshScene
 from topovln.world.navgrid import NavGrid
 
 
@@ -50,8 +51,9 @@ class MapStore:
     def paths(self, scene_id: str) -> dict[str, Path]:
         return {kind: self.root / scene_id / f"{kind}.npz" for kind in self.config.kinds}
 
-    def get(self, house: House, scene_id: str, seed: int = 0) -> dict[str, TopoMap]:
-        """The maps of ``house`` (built with the simulator on first use)."""
+    def get(self, house: House | MeshScene, scene_id: str, seed: int = 0) -> dict[str, TopoMap]:
+        """The maps of ``house`` (a house or a mesh scene; built with the simulator on first
+        use)."""
         key = maps_key(house, self.config, self._signature(), seed)
         folder = self.root / scene_id
         inputs = folder / "inputs.json"

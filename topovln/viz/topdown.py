@@ -36,6 +36,7 @@ WALL = (45, 45, 45)
 DOOR = (0, 140, 255)
 TEXT = (20, 20, 20)
 BLOCKED = (60, 60, 160)  # shade of cells the agent's centre cannot reach
+FLOOR = (225, 225, 225)  # navigable floor of a scene without room labels (a mesh file)
 
 # Room fill colours (BGR), one per type.
 ROOM_COLOURS: dict[str, tuple[int, int, int]] = {
@@ -233,6 +234,17 @@ def _navgrid_overlay(img: np.ndarray, canvas: TopDownCanvas, grid: NavGrid, hous
     img[mask] = (0.55 * img[mask] + 0.45 * np.array(BLOCKED)).astype(np.uint8)
 
 
+def _floor(img: np.ndarray, canvas: TopDownCanvas, grid: NavGrid) -> None:
+    """Paint the grid's free cells in ``FLOOR`` (the plan of a scene without rooms)."""
+    s = canvas.px_per_m
+    ox, oy = canvas.world_to_px(np.array(grid.origin)).astype(float)
+    m = np.array([[grid.cell * s, 0.0, ox], [0.0, -grid.cell * s, oy]])
+    free = cv2.warpAffine(
+        grid.free.astype(np.uint8), m, (img.shape[1], img.shape[0]), flags=cv2.INTER_NEAREST
+    ).astype(bool)
+    img[free] = FLOOR
+
+
 def _legend_height(house: House) -> int:
     """Pixels :func:`_legend` uses (keep the two in step)."""
     types = len({r.type for r in house.rooms})
@@ -292,6 +304,8 @@ def draw_house(
     fixes the pixel frame, for drawing more on the result."""
     canvas = TopDownCanvas.for_house(house, px_per_m) if canvas is None else canvas
     img = canvas.blank()
+    if not house.rooms:  # a mesh scene: its navigable floor is the plan
+        _floor(img, canvas, NavGrid.from_scene(house) if navgrid is None else navgrid)
     half = house.wall_thickness / 2
     for r in house.rooms:
         canvas.box(img, r.x0, r.y0, r.x1, r.y1, ROOM_COLOURS[r.type])
@@ -323,7 +337,10 @@ def draw_house(
             -1,
         )
         _put_centered(img, r.type, cx, cy, scale, TEXT)
-    title = f"house seed {house.seed}: {house.area:.1f} m^2, {len(house.rooms)} rooms"
+    if house.rooms:
+        title = f"house seed {house.seed}: {house.area:.1f} m^2, {len(house.rooms)} rooms"
+    else:
+        title = f"{house.name}: floor {house.area:.1f} m^2 (grey: navigable)"
     cv2.putText(img, title, (MARGIN, TITLE_H - 6), FONT, 0.55, TEXT, 1, cv2.LINE_AA)
     _legend(img, canvas, house, navgrid is not None)
     _scale_bar(img, canvas)

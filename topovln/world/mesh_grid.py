@@ -11,12 +11,17 @@ The mesh is in the world frame (z up, metres). A cell of the world-anchored latt
   floor (the centre is inside a solid standing on the floor: a wall, a cupboard).
 
 Then occupied cells are inflated by the agent radius exactly as for a house. Floors are the
-heights of upward faces with a downward face (a ceiling) somewhere above them; the largest is the
-default, so a roof or a table top is never taken for the floor.
+heights of upward faces whose next surface above is a ceiling (a downward face) at least the
+agent's height up; the largest is the default, so a roof, the space between two storeys or a
+table top is never taken for a floor.
 
 Example:
-    >>> import numpy as np
-    >>> box = np.array([[0, 0, 0], [4, 0, 0], [4, 3, 0], [0, 3, 0]], float)  # doctest: +SKIP
+    >>> import trimesh
+    >>> room = trimesh.creation.box(bounds=[[0, 0, 0], [4, 3, 2.5]])
+    >>> _ = room.invert()  # seen from inside: floor faces up, ceiling down
+    >>> tri = room.triangles
+    >>> find_floors(tri)[0][0], round(mesh_navgrid(tri, 0.0).navigable_area, 1)
+    (0.0, 10.0)
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from topovln.world.navgrid import NavGrid, inflate, lattice_range
 FLOOR_BIN = 0.02  # floor heights are found in bins of this many metres
 FLOOR_TOLERANCE = 0.05  # an upward face this far below the floor still counts as floor
 MIN_FLOOR_AREA = 1.0  # square metres a floor needs to be listed
-CEILING_CLEARANCE = 0.5  # a floor's ceiling is at least this far above it
+MIN_FLOOR_SHARE = 0.1  # ... and this share of the largest floor's area (not a table top)
 FLOOR_MATCH = 0.25  # a requested floor height matches a floor this close to it, metres
 _INWARD = 1e-4  # metres a surface sample moves into its solid (float32 meshes stay exact)
 _CHUNK = 2_000_000  # points per vectorised batch
@@ -135,18 +140,30 @@ def band_cells(
     return hit
 
 
-def find_floors(tri: np.ndarray, cell: float = 0.05) -> list[tuple[float, float]]:
+def find_floors(
+    tri: np.ndarray, cell: float = 0.05, headroom: float = 1.5
+) -> list[tuple[float, float]]:
     """(height, area m^2) of each floor, largest first: heights of upward faces (binned by
-    ``FLOOR_BIN``) with a downward face at least ``CEILING_CLEARANCE`` above them, sampled on the
-    cell centres of a ``cell`` lattice; floors under ``MIN_FLOOR_AREA`` are left out. When no
-    upward face has a ceiling (a mesh with no ceilings), every upward face counts."""
+    ``FLOOR_BIN``) under a ceiling, the next surface above them a downward face at least
+    ``headroom`` metres up, sampled on the cell centres of a ``cell`` lattice; floors under
+    ``MIN_FLOOR_AREA`` or under ``MIN_FLOOR_SHARE`` of the largest are left out. When no upward
+    face has a ceiling (a mesh without ceilings), every upward face counts."""
     k0, shape = _lattice_window(tri.reshape(-1, 3), cell, cell)
     flat, z, up = centre_hits(tri, k0, shape, cell)
     if not up.any():
         return []
-    ceiling = np.full(shape[0] * shape[1], -np.inf)
-    np.maximum.at(ceiling, flat[~up], z[~up])
-    covered = ceiling[flat[up]] > z[up] + CEILING_CLEARANCE
+    order = np.lexsort((z, flat))  # by cell, then upwards
+    flat, z, up = flat[order], z[order], up[order]
+    downs = np.flatnonzero(~up)
+    # The first downward face above each hit in its own cell (+inf where there is none).
+    nxt = np.searchsorted(downs, np.arange(len(z)), side="right")
+    above = np.full(len(z), np.inf)
+    has = nxt < len(downs)
+    k = downs[np.minimum(nxt, len(downs) - 1)]
+    same = has & (flat[k] == flat)
+    above[same] = z[k[same]]
+    room = (above - z)[up]
+    covered = np.isfinite(room) & (room >= headroom)
     zs = z[up][covered] if covered.any() else z[up]
     bins = np.floor(zs / FLOOR_BIN + 0.5).astype(np.int64)
     values, counts = np.unique(bins, return_counts=True)
@@ -155,7 +172,8 @@ def find_floors(tri: np.ndarray, cell: float = 0.05) -> list[tuple[float, float]
         area = float(count) * cell * cell
         if area >= MIN_FLOOR_AREA:
             floors.append((float(np.median(zs[bins == value])), area))
-    return sorted(floors, key=lambda f: -f[1])
+    floors = sorted(floors, key=lambda f: -f[1])
+    return [f for f in floors if f[1] >= MIN_FLOOR_SHARE * floors[0][1]] if floors else []
 
 
 def mesh_navgrid(

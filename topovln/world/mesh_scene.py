@@ -31,7 +31,7 @@ from typing import Literal
 
 import numpy as np
 
-from topovln.world.mesh_grid import FLOOR_MATCH, find_floors, mesh_navgrid
+from topovln.world.mesh_grid import FLOOR_MATCH, MIN_FLOOR_AREA, find_floors, mesh_navgrid
 from topovln.world.navgrid import NavGrid
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply")
@@ -309,9 +309,11 @@ def load_mesh_scene(
     raw = np.concatenate(
         [np.asarray(m.vertices)[np.asarray(m.faces)] @ rotation.T for m in meshes], axis=0
     )
-    floors = tuple(find_floors(raw))
+    floors = tuple(find_floors(raw, headroom=config.agent_height))
     if not floors:
-        raise ValueError(f"{path}: no floor (no upward-facing surface of at least 1 m^2)")
+        raise ValueError(
+            f"{path}: no floor (no upward-facing surface of at least {MIN_FLOOR_AREA:g} m^2)"
+        )
     floor_z = _pick_floor(path, floors, config.floor_height)
     offset = np.array([0.0, 0.0, -floor_z])
     parts = tuple(
