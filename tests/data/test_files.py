@@ -103,6 +103,26 @@ def _set(keys, value):
     return edit
 
 
+def test_arbitrary_start_rotations_round_to_the_nearest_sector(written, tmp_path):
+    """VLN-CE files hold any heading; the agent turns in 15-degree sectors, so the heading is
+    rounded and the file's value recorded (and kept when the episode is written again)."""
+    root, eps = written
+    path = episodes_file(root, "val_seen")
+    # yaw = 2 atan2(y, w) + 90 deg: y = sin(-41 deg), w = cos(-41 deg) gives 8 deg -> 15 deg.
+    rewrite(
+        path,
+        _set(
+            ["start_rotation"], [0.0, -math.sin(math.radians(41)), 0.0, math.cos(math.radians(41))]
+        ),
+    )
+    first, second = load_split(root, "val_seen")
+    assert first.heading_rounded_from is None
+    assert second.start_heading == pytest.approx(TURN_RAD)
+    assert second.heading_rounded_from == pytest.approx(8.0)
+    write_split(tmp_path / "again", "val_seen", [first, second], {7: GT, 8: GT}, VOCAB)
+    assert load_split(tmp_path / "again", "val_seen")[1] == second
+
+
 @pytest.mark.parametrize(
     "edit, field, message",
     [
@@ -129,11 +149,6 @@ def _set(keys, value):
         (_set(["goals"], []), "goals", "at least 1"),
         (_set(["goals"], [{"position": [0, 0, 0]}]), "goals[0].radius", "missing field"),
         (_set(["reference_path"], [[0, 0, 0]]), "reference_path", "at least 2"),
-        (
-            _set(["start_rotation"], [0.0, 0.1, 0.0, 0.995]),
-            "start_rotation",
-            "multiple of 15 degrees",
-        ),
         (_set(["start_rotation"], [0.3, 0.0, 0.0, 0.954]), "start_rotation", "vertical axis"),
         (_set(["info", "node_paths"], {"ag": [1, 2.5]}), "info.node_paths.ag[1]", "integer"),
         (_set(["info"], []), "info", "an object"),

@@ -31,6 +31,7 @@ from topovln.world.geometry import N_SECTORS, TURN_RAD
 STOP, FORWARD, N_ACTIONS = 0, 1, 4
 # A stored start rotation may differ from a multiple of 15 degrees by this much (radians).
 HEADING_TOL = 1e-4
+ROUNDED_KEY = "start_heading_rounded_from"  # info field: the file's heading (deg) before rounding
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,8 @@ class Episode:
         trajectory_id: shared by the episodes (instructions) of one reference path.
         scene_id: the house; ``DIR/scenes/<scene_id>.json`` in a dataset folder.
         start_position: world (x, y), metres.
-        start_heading: radians counter-clockwise from +x, a multiple of 15 degrees in [0, 2 pi).
+        start_heading: radians counter-clockwise from +x, a multiple of 15 degrees in [0, 2 pi);
+            a file's other start rotations are rounded to the nearest 15-degree sector.
         goal_position: world (x, y).
         goal_radius: success distance, metres.
         instruction_text: the instruction.
@@ -51,6 +53,9 @@ class Episode:
         geodesic_distance: shortest navigable start-goal distance, metres.
         node_paths: map kind -> node indices along the path in that map, or None where the
             episode is discarded for that map; empty when the file has none.
+        heading_rounded_from: the file's start heading in degrees where it was not a multiple
+            of 15 degrees and ``start_heading`` is its rounding; None otherwise. Written to
+            ``info.start_heading_rounded_from``, so a rewritten file keeps the record.
     """
 
     episode_id: int
@@ -65,6 +70,7 @@ class Episode:
     reference_path: tuple[tuple[float, float], ...]
     geodesic_distance: float
     node_paths: dict[str, tuple[int, ...] | None] = field(default_factory=dict)
+    heading_rounded_from: float | None = None
 
     @property
     def reference_xy(self) -> np.ndarray:
@@ -106,6 +112,8 @@ def episode_to_vlnce(ep: Episode) -> dict[str, Any]:
         info["node_paths"] = {
             k: None if p is None else list(p) for k, p in sorted(ep.node_paths.items())
         }
+    if ep.heading_rounded_from is not None:
+        info[ROUNDED_KEY] = ep.heading_rounded_from
     return {
         "episode_id": ep.episode_id,
         "trajectory_id": ep.trajectory_id,
@@ -203,12 +211,9 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
     except ValueError as e:
         raise f.fail("start_rotation", rotation, f"a heading ({e})") from None
     steps = round(yaw / TURN_RAD)
-    if abs(yaw - steps * TURN_RAD) > HEADING_TOL:
-        raise f.fail(
-            "start_rotation",
-            rotation,
-            f"a heading that is a multiple of 15 degrees (got {math.degrees(yaw):.4f})",
-        )
+    rounded_from = None
+    if abs(yaw - steps * TURN_RAD) > HEADING_TOL:  # the agent turns in 15-degree sectors
+        rounded_from = round(math.degrees(yaw), 4)
     goals = f.items(f.get(d, "goals", "goals"), "goals", 1)
     if len(goals) != 1:
         raise f.fail("goals", goals, "a list of exactly one goal")
@@ -230,6 +235,8 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
                 if nodes is None
                 else tuple(f.integer(n, f"{p}[{i}]", 0) for i, n in enumerate(f.items(nodes, p, 1)))
             )
+    if rounded_from is None and isinstance(info, dict) and ROUNDED_KEY in info:
+        rounded_from = f.number(info[ROUNDED_KEY], f"info.{ROUNDED_KEY}")
     return Episode(
         episode_id=f.integer(f.get(d, "episode_id", "episode_id"), "episode_id"),
         trajectory_id=f.integer(f.get(d, "trajectory_id", "trajectory_id"), "trajectory_id"),
@@ -256,6 +263,7 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
             positive=True,
         ),
         node_paths=node_paths,
+        heading_rounded_from=rounded_from,
     )
 
 
