@@ -37,6 +37,28 @@ def add(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="dataset folder (new, empty, or an earlier build)")
     p.add_argument("--seed", type=int, default=0, help="episode and instruction seed (>= 0)")
     p.set_defaults(handler=run_build)
+    p = sub.add_parser(
+        "import",
+        help="a VLN-CE episode file naming mesh scenes as a dataset folder",
+        description="a VLN-CE episode file (scene_id: mesh files such as mp3d/<scan>/<scan>.glb "
+        "under --scenes-dir) as a dataset folder: maps, node paths, expert ground truth, card",
+    )
+    p.add_argument("--episodes", required=True, help="VLN-CE episode file (.json.gz or .json)")
+    p.add_argument("--split", required=True, help="the split the episodes form (e.g. val_unseen)")
+    p.add_argument("--scenes-dir", required=True, help="folder the episodes' scene ids are under")
+    p.add_argument("--out", required=True, help="dataset folder (new or empty)")
+    p.add_argument(
+        "--like",
+        default=None,
+        help="take the maps, renderer, grid and expert settings from this dataset's card "
+        "(default: the --preset's), e.g. to evaluate models trained on it",
+    )
+    p.add_argument("--preset", choices=("cpu", "paper"), default="cpu")
+    p.add_argument("--maps-cache", default="cache/maps", help="map store (default cache/maps)")
+    p.add_argument("--up-axis", choices=("y", "z"), default="y", help="mesh up axis (default y)")
+    p.add_argument("--scale", type=float, default=1.0, help="mesh metres per unit")
+    p.add_argument("--floor-height", type=float, default=None, help="floor (default: largest)")
+    p.set_defaults(handler=run_import)
     p = sub.add_parser("stats", help="print a dataset's card as JSON")
     p.add_argument("data", help="dataset folder")
     p.set_defaults(handler=run_stats)
@@ -56,6 +78,30 @@ def run_build(args: argparse.Namespace) -> int:
     print(
         json.dumps({"out": str(args.out), "episodes": card["episodes"], "timing": card["timing"]})
     )
+    return 0
+
+
+def run_import(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from topovln.data.config import DatasetConfig
+    from topovln.data.importer import import_vlnce
+    from topovln.train.dataset import open_dataset
+    from topovln.world import MeshSceneConfig
+
+    base = (
+        open_dataset(args.like, args.maps_cache).config
+        if args.like
+        else DatasetConfig.preset(args.preset)
+    )
+    config = replace(
+        base,
+        scenes_dir=str(args.scenes_dir),
+        mesh=MeshSceneConfig(args.up_axis, args.scale, args.floor_height),
+        maps_cache=str(args.maps_cache),
+    )
+    card = import_vlnce(args.episodes, args.split, args.out, config)
+    print(json.dumps({"out": str(args.out), "episodes": card["episodes"], **card["import"]}))
     return 0
 
 

@@ -22,12 +22,14 @@ from topovln.expert import ExpertConfig
 from topovln.language.config import InstructionConfig
 from topovln.maps import MapsConfig, MapStore
 from topovln.sim import PanoramaConfig, SimConfig
-from topovln.world import HouseConfig
+from topovln.world import HouseConfig, MeshSceneConfig
 
 SPLIT_SEED_STRIDE = 10_000
 # val_seen shares the train houses, so it has no offset of its own.
 SPLIT_SEED_OFFSET = {"train": 0, "val_unseen": SPLIT_SEED_STRIDE, "test": 2 * SPLIT_SEED_STRIDE}
 PRESETS = ("cpu", "paper")
+# Mesh scene settings at these values leave a config's digest as it was before they existed.
+_MESH_DEFAULTS = {"scenes_dir": "", "mesh": MeshSceneConfig()}
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,10 @@ class DatasetConfig:
             step, turn angle and sliding also drive the ground-truth expert.
         maps_cache: folder of the map store (``topovln.maps.MapStore``), shared with other jobs.
         maps_seed: exploration seed of the maps; node paths index the maps built with it.
+        scenes_dir: where episodes' mesh scene ids (``mp3d/<scan>/<scan>.glb``, any id with a
+            mesh suffix) are found; empty: the dataset folder's ``scenes/``. Generated houses
+            are always ``scenes/<scene_id>.json`` in the dataset folder.
+        mesh: how mesh scenes are loaded (up axis, scale, floor, step and agent heights).
     """
 
     train_houses: int = 6
@@ -96,6 +102,8 @@ class DatasetConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     maps_cache: str = "cache/maps"
     maps_seed: int = 0
+    scenes_dir: str = ""
+    mesh: MeshSceneConfig = field(default_factory=MeshSceneConfig)
 
     def __post_init__(self) -> None:
         def bad(name: str, allowed: str) -> ValueError:
@@ -166,8 +174,14 @@ class DatasetConfig:
         )
 
     def digest(self) -> str:
-        """A short digest of the whole config (houses, maps, renderer, episode counts)."""
-        blob = json.dumps(asdict(self), sort_keys=True, default=str)
+        """A short digest of the whole config (houses, maps, renderer, episode counts); the
+        mesh scene settings count only where they differ from the defaults, so configs from
+        before mesh scenes keep their digests."""
+        plain = asdict(self)
+        for name in ("scenes_dir", "mesh"):
+            if getattr(self, name) == _MESH_DEFAULTS[name]:
+                plain.pop(name)
+        blob = json.dumps(plain, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def houses(self, split: str) -> int:

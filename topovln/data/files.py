@@ -3,7 +3,8 @@
 Layout::
 
     DIR/card.json                          statistics of the build (topovln.data.card)
-    DIR/scenes/<scene_id>.json             the houses (topovln.world.save_house)
+    DIR/scenes/<scene_id>.json             the houses (topovln.world.save_house); episodes
+                                           may name mesh files instead (load_scene)
     DIR/<split>/<split>.json.gz            {"episodes": [...], "instruction_vocab": {...}}
     DIR/<split>/<split>_gt.json.gz         {"<episode_id>": {"locations", "forward_steps",
                                              "actions"}}
@@ -37,7 +38,14 @@ from topovln.data.episode import (
 )
 from topovln.io import atomic_write_bytes, atomic_write_text
 from topovln.language.vocab import Vocab
-from topovln.world import House, load_house
+from topovln.world import (
+    House,
+    MeshScene,
+    MeshSceneConfig,
+    is_mesh_scene,
+    load_house,
+    load_mesh_scene,
+)
 
 SPLITS = ("train", "val_seen", "val_unseen", "test")
 PathLike = str | os.PathLike[str]
@@ -143,7 +151,11 @@ def load_split(root: PathLike, split: str) -> list[Episode]:
 
 
 def load_vocab(root: PathLike, split: str = "train") -> Vocab:
-    """The ``instruction_vocab`` block of ``split``'s episode file."""
+    """The ``instruction_vocab`` block of ``split``'s episode file; when the folder has no such
+    file (an imported split alone), the first split's that it has, as VLN-CE files carry the
+    same vocabulary in every split."""
+    if not episodes_file(root, split).is_file():
+        split = next((s for s in SPLITS if episodes_file(root, s).is_file()), split)
     path, doc = _episodes_document(root, split)
     return Vocab.from_vlnce_dict(doc["instruction_vocab"], str(path))
 
@@ -172,8 +184,18 @@ def save_scene(root: PathLike, scene_id: str, house: House) -> Path:
     return path
 
 
-def load_scene(root: PathLike, scene_id: str) -> House:
-    """The house of ``scene_id`` from the dataset folder ``root``."""
+def load_scene(
+    root: PathLike,
+    scene_id: str,
+    scenes_dir: PathLike | None = None,
+    mesh: MeshSceneConfig | None = None,
+) -> House | MeshScene:
+    """The scene of ``scene_id`` in the dataset folder ``root``: a mesh file when the id has a
+    mesh suffix (``mp3d/<scan>/<scan>.glb``, under ``scenes_dir``, default ``root/scenes``,
+    loaded with ``mesh``), else the house file ``root/scenes/<scene_id>.json``."""
+    if is_mesh_scene(scene_id):
+        base = Path(scenes_dir) if scenes_dir else Path(root) / "scenes"
+        return load_mesh_scene(base / scene_id, mesh, scene_id)
     path = scene_file(root, scene_id)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no house file for scene {scene_id!r}")

@@ -15,7 +15,7 @@ from topovln.data.config import DatasetConfig
 from topovln.data.episode import Episode
 from topovln.data.files import load_scene, load_split
 from topovln.maps import MapStore, NodePanoramaBank, TopoMap
-from topovln.world import House, NavGrid
+from topovln.world import House, MeshScene, NavGrid
 
 
 class DatasetMaps:
@@ -38,7 +38,7 @@ class DatasetMaps:
             grid_cell=config.house.nav_cell,
             agent_radius=config.house.agent_radius,
         )
-        self._houses: dict[str, House] = {}
+        self._houses: dict[str, House | MeshScene] = {}
         self._maps: dict[str, dict[str, TopoMap]] = {}
         self._grids: dict[str, NavGrid] = {}
 
@@ -46,9 +46,11 @@ class DatasetMaps:
     def kinds(self) -> tuple[str, ...]:
         return tuple(self.config.maps.kinds)
 
-    def house(self, scene_id: str) -> House:
+    def house(self, scene_id: str) -> House | MeshScene:
+        """The scene of ``scene_id``: a generated house or a mesh scene (see ``load_scene``)."""
         if scene_id not in self._houses:
-            self._houses[scene_id] = load_scene(self.root, scene_id)
+            cfg = self.config
+            self._houses[scene_id] = load_scene(self.root, scene_id, cfg.scenes_dir, cfg.mesh)
         return self._houses[scene_id]
 
     def maps(self, scene_id: str) -> dict[str, TopoMap]:
