@@ -115,12 +115,14 @@ def run_stats(args: argparse.Namespace) -> int:
 def run_show(args: argparse.Namespace) -> int:
     import cv2
 
-    from topovln.data.files import find_episode, load_ground_truth, load_scene
+    from topovln.data.files import find_episode, load_ground_truth
     from topovln.io import atomic_path
+    from topovln.train.dataset import open_dataset
 
     split, ep = find_episode(args.data, args.episode_id)
     truth = load_ground_truth(args.data, split).get(ep.episode_id)
-    img = draw_episode(load_scene(args.data, ep.scene_id), ep, truth, split)
+    scene = open_dataset(args.data, "cache/maps").house(ep.scene_id)  # a house or a mesh
+    img = draw_episode(scene, ep, truth, split)
     out = Path(args.out or f"episode-{ep.episode_id}.png")
     with atomic_path(out) as tmp:
         if not cv2.imwrite(str(tmp), img):

@@ -174,5 +174,9 @@ def import_vlnce(
         },
     }
     card = dataset_card({split: records}, config.maps.kinds, config.max_tokens, len(vocab), extra)
+    # The file's instructions are its own: the grounding checker needs room labels and the
+    # generator's claims, so nothing was checked.
+    card["grounding"] = {"checked": 0, "note": "imported instructions are not checked"}
+    card["splits"][split].pop("grounding", None)
     atomic_write_text(card_file(out), json.dumps(card, indent=1) + "\n")
     return card
