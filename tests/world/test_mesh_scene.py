@@ -114,3 +114,11 @@ def test_start_off_the_floor_is_refused(exported):
     off = TensorDict({"state": {"position": torch.tensor([-5.0, -5.0])}}, [])
     with pytest.raises(ValueError, match=r"not navigable in house-0003.glb"):
         env.reset(off)
+
+
+def test_a_floor_without_ceiling_is_still_a_floor():
+    """A mesh with no downward faces at all (an open floor plate): every upward face counts."""
+    plate = trimesh.creation.box(bounds=[[0, 0, -0.1], [3, 2, 0]])
+    up = plate.triangles[plate.face_normals[:, 2] > 0.5]
+    ((height, area),) = find_floors(up)
+    assert height == pytest.approx(0.0) and area == pytest.approx(6.0, rel=0.05)

@@ -156,12 +156,12 @@ def find_floors(
     flat, z, up = flat[order], z[order], up[order]
     downs = np.flatnonzero(~up)
     # The first downward face above each hit in its own cell (+inf where there is none).
-    nxt = np.searchsorted(downs, np.arange(len(z)), side="right")
     above = np.full(len(z), np.inf)
-    has = nxt < len(downs)
-    k = downs[np.minimum(nxt, len(downs) - 1)]
-    same = has & (flat[k] == flat)
-    above[same] = z[k[same]]
+    if len(downs):
+        nxt = np.searchsorted(downs, np.arange(len(z)), side="right")
+        k = downs[np.minimum(nxt, len(downs) - 1)]
+        same = (nxt < len(downs)) & (flat[k] == flat)
+        above[same] = z[k[same]]
     room = (above - z)[up]
     covered = np.isfinite(room) & (room >= headroom)
     zs = z[up][covered] if covered.any() else z[up]
