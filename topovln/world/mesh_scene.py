@@ -235,7 +235,8 @@ def _visual_part(name: str, mesh, rotation: np.ndarray, offset: np.ndarray) -> M
     visual = mesh.visual
     if visual.kind in ("vertex", "face"):
         return _palette_part(name, vertices, faces, np.asarray(visual.face_colors, np.uint8))
-    normals = np.asarray(mesh.vertex_normals, dtype=np.float64) @ rotation.T
+    normals = np.asarray(mesh.vertex_normals, dtype=np.float64) @ rotation.T  # rotation * scale
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     geometry = dict(
         vertices=vertices.astype(np.float32),
         triangles=faces.astype(np.uint32),
