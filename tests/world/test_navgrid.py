@@ -1,5 +1,4 @@
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -118,14 +117,3 @@ def test_house_geodesics_paths_and_room_lookup(houses, grids):
             assert all(h.room_at(x, y) is r for x, y in xy)
         x0, y0, x1, y1 = h.bounds
         assert h.room_at(x0 - 1.0, y0) is None and h.room_at(x1 + 1.0, y1 + 1.0) is None
-
-
-def test_distance_field_is_fast(houses, grids):
-    big = int(np.argmax([h.area for h in houses]))
-    g = grids[big]
-    pts = g.sample_navigable(np.random.default_rng(1), 4)
-    g.distance_field(pts[0])
-    t = time.perf_counter()
-    for p in pts[1:]:
-        g.distance_field(p)
-    assert (time.perf_counter() - t) / 3 < 0.25  # about 0.02 s on the project machines

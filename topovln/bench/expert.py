@@ -23,11 +23,17 @@ def bench_expert(
     max_steps: int = 500,
 ) -> dict:
     """Drive the follower to random goals at least ``min_distance`` m (geodesic) away in
-    ``houses`` houses from ``scene_seed`` on; success = stopping within ``tolerance`` m."""
+    ``houses`` houses from ``scene_seed`` on; success = stopping within ``tolerance`` m. Also
+    times one geodesic distance field (what every shortest path and metric starts from) per
+    house."""
     rng = np.random.default_rng(seed)
-    errors, steps, elapsed = [], 0, 0.0
+    errors, steps, elapsed, field_s = [], 0, 0.0, []
     for h in range(houses):
         grid = NavGrid.from_house(generate_house(scene_seed + h))
+        source = grid.sample_navigable(rng, 1)[0]
+        start = time.perf_counter()
+        grid.distance_field(source)
+        field_s.append(time.perf_counter() - start)
         follower = ExpertFollower(ExpertPlanner(grid))
         done = 0
         while done < trials_per_house:
@@ -56,4 +62,6 @@ def bench_expert(
         "final_error_m_mean": round(float(errors.mean()), 4),
         "final_error_m_max": round(float(errors.max()), 4),
         "expert_steps_per_s": round(steps / elapsed, 1),
+        "distance_field_ms_mean": round(1000 * float(np.mean(field_s)), 2),
+        "distance_field_ms_max": round(1000 * float(np.max(field_s)), 2),
     }
