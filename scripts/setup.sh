@@ -56,7 +56,7 @@ setup_venv() {
   $VENV/bin/python -c "import torch, sys; sys.exit(torch.__version__.split('+')[0] != '$TORCH_VERSION')" 2>/dev/null \
     || $pip install -q "torch==$TORCH_VERSION"
   log "installing topovln into $VENV"
-  $pip install -q -e ".[dev]"
+  $pip install -q -e ".[dev,distributed]"
   echo "$want" > "$STAMP"
 }
 

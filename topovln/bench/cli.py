@@ -21,6 +21,10 @@ BENCHES: dict[str, tuple[str, str]] = {
         "topovln.bench.controller:bench_controller",
         "DAgger collection frames/s (1 and 2 workers), C_high train samples/s",
     ),
+    "collect": (
+        "topovln.bench.collect:bench_collect",
+        "DAgger collection frames/s: local backend vs Ray, 1 and 2 workers, and their ratios",
+    ),
     "vln": ("topovln.bench.vln:bench_vln", "VLN evaluation: env steps/s, policy ms, agent steps/s"),
 }
 

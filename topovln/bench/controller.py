@@ -53,7 +53,7 @@ def bench_controller(
         )
         collector = make_collector(cfg, policy, [seed + w for w in range(workers)])
         try:
-            collector.update_policy_weights_()
+            collector.update_policy_weights_(policy)
             it = iter(collector)
             t0 = time.perf_counter()
             next(it)

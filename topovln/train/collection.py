@@ -7,13 +7,14 @@ localisation, so the offline data is the pure expert's (actions and subgoal swit
 first DAgger iteration on it is off and the learner's k decides which subgoal is labelled. beta
 and the flag are registered buffers, shipped to the workers with the weights.
 
-Collector workers are spawned processes, so everything they build comes from module-level
-functions given through ``functools.partial``.
+Collector workers are spawned processes or Ray actors (``DaggerConfig.collector``), so
+everything they build comes from module-level functions given through ``functools.partial``.
 
 Example:
     >>> policy, mixing, localisation = build_collection_policy(ccfg, c_high, seed=0)
     >>> collector = make_collector(config, policy, seeds=[1, 2])
-    >>> mixing.set_beta(0.75); localisation.set_enabled(False); collector.update_policy_weights_()
+    >>> mixing.set_beta(0.75); localisation.set_enabled(False)
+    >>> collector.update_policy_weights_(policy)
 """
 
 from __future__ import annotations
@@ -25,11 +26,11 @@ from typing import TYPE_CHECKING
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
-from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.collectors import BaseCollector
 from torchrl.envs import EnvBase, ParallelEnv, SerialEnv
-from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from topovln import keys
+from topovln.collectors import open_collector
 from topovln.envs import EnvPoolConfig, make_batched_env
 from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig, PlanFollowEnv
 from topovln.modules.controller import ControllerConfig, HighLevelController
@@ -99,10 +100,11 @@ def worker_scenes(config: DaggerConfig, worker: int) -> tuple[int, ...]:
 
 def make_collector(
     config: DaggerConfig, policy: TensorDictSequential, seeds: list[int]
-) -> Collector | MultiSyncCollector:
-    """``config.workers`` collector processes (MultiSyncCollector; worker w seeds its envs and
-    DAgger draws with ``seeds[w]``), or with 0 workers a Collector in this process running
-    ``policy`` itself. Batches are [workers, envs_per_worker, T] (or [envs_per_worker, T])."""
+) -> BaseCollector:
+    """``config.workers`` collector workers on ``config.collector``'s backend (worker w seeds
+    its envs and DAgger draws with ``seeds[w]``), or with 0 workers a Collector in this process
+    running ``policy`` itself. Batches are [workers, envs_per_worker, T] (or
+    [envs_per_worker, T]); ``collector.update_policy_weights_(policy)`` ships the weights."""
     n = max(config.workers, 1)
     if len(seeds) != n:
         raise ValueError(f"make_collector: {len(seeds)} seeds for {n} workers")
@@ -110,17 +112,14 @@ def make_collector(
         functools.partial(worker_env, worker_scenes(config, w), config.env, seeds[w])
         for w in range(n)
     ]
-    # compact_obs drops the ("next", obs) copies: training reads the root observations only.
-    common = dict(frames_per_batch=config.frames_per_batch, total_frames=-1, compact_obs=True)
-    if config.workers == 0:
-        return Collector(envs[0](), policy, auto_register_policy_transforms=False, **common)
-    return MultiSyncCollector(
+    factories = [functools.partial(collection_policy, config.controller, s) for s in seeds]
+    return open_collector(
+        config.collector,
         envs,
-        policy=policy,  # used for weight extraction only; workers build theirs
-        policy_factory=[functools.partial(collection_policy, config.controller, s) for s in seeds],
-        weight_sync_schemes={"policy": SharedMemWeightSyncScheme()},
-        cat_results="stack",
-        **common,
+        policy,
+        factories,
+        config.frames_per_batch,
+        in_process=config.workers == 0,
     )
 
 

@@ -24,6 +24,7 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 
+from topovln.collectors import CollectorBackend, check_workers
 from topovln.envs import NavEnvConfig
 from topovln.envs.plan_follow import TASKS, PlanFollowConfig
 from topovln.errors import require_at_least
@@ -55,16 +56,20 @@ class DaggerConfig(DaggerSchedule):
     eval_scenes: tuple[int, ...] = (0, 1)
     """Houses of the per-iteration evaluation (one env per house and task kind)."""
     workers: int = 2
-    """Collector processes (MultiSyncCollector); 0 collects in this process (Collector)."""
+    """Collector workers (processes or Ray actors, see ``collector``); 0 collects in this
+    process (Collector)."""
     envs_per_worker: int = 3
-    """Environments per collector process (a SerialEnv); houses are dealt round-robin."""
+    """Environments per collector worker (a SerialEnv); houses are dealt round-robin."""
     frames_per_batch: int = 240
     """Frames per collector batch, over all workers."""
     eval_episodes: int = 3
     """Episodes per (house, task kind) of the per-iteration evaluation."""
+    collector: CollectorBackend = field(default_factory=CollectorBackend)
+    """Where the collector workers run: this machine's processes or a Ray cluster."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check_workers(self)
         ctrl, pano = self.controller, self.env.nav.sim.pano
         if (ctrl.pano_height, ctrl.pano_width) != (pano.height, pano.width):
             raise ValueError(
@@ -162,14 +167,14 @@ class ControllerTask(DaggerTask):
             self.config.controller, model, seed=seeds[-1]
         )
         collector = make_collector(self.config, policy, seeds[:-1])
-        self._collector_parts = (collector, mixing, localisation)
+        self._collector_parts = (collector, policy, mixing, localisation)
         return collector
 
     def start_iteration(self, iteration: int, beta: float) -> None:
-        collector, mixing, localisation = self._collector_parts
+        collector, policy, mixing, localisation = self._collector_parts
         mixing.set_beta(beta)
         localisation.set_enabled(iteration == 0)  # the offline stage localises as the expert
-        collector.update_policy_weights_()
+        collector.update_policy_weights_(policy)
 
     def to_samples(self, batch: TensorDictBase, iteration: int) -> TensorDictBase:
         return frames_to_samples(batch, self.config.env.depth_scale, iteration)

@@ -16,6 +16,10 @@ Iteration ``i`` (0 = the offline stage):
    (``DaggerTask.loss``).
 4. The task's evaluation (``DaggerTask.evaluate``), then a checkpoint.
 
+A collector worker that dies (a Ray actor killed, its node lost) stops the run with one line
+(``CollectorWorkerLost``) after writing the buffer's metadata, so the samples of the unfinished
+iteration stay on disk and a resumed run keeps them.
+
 Resuming (same ``state_dir``) restarts at the iteration after the last checkpoint with the model,
 optimiser, RNG states and the buffer as they were then. The reservoir's draws are seeded per
 (run seed, iteration), so the resumed iteration writes the slots the killed one wrote, with the
@@ -45,9 +49,10 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.data import ReplayBuffer
 
+from topovln.collectors import CollectorWorkerLost, next_batch
 from topovln.devices import check_device, make_deterministic, resolve_device
 from topovln.errors import require_at_least
-from topovln.train.checkpoint import BUFFER, load_checkpoint, save_checkpoint
+from topovln.train.checkpoint import BUFFER, CHECKPOINT, load_checkpoint, save_checkpoint
 from topovln.train.samples import aggregate, make_buffer
 
 log = logging.getLogger(__name__)
@@ -252,7 +257,7 @@ def run_dagger(
             t0 = time.perf_counter()
             samples = None
             while added < target:
-                batch = next(batches)
+                batch = _next_batch(batches, buffer, state_dir, iteration)
                 frames += batch.numel()
                 new = task.to_samples(batch, iteration)[: target - added]
                 if not len(new):
@@ -317,6 +322,25 @@ def run_dagger(
         collector.shutdown()
         task.close()
     return TrainResult(history, model_path, len(buffer))
+
+
+def _next_batch(batches, buffer: ReplayBuffer, state_dir: Path, iteration: int):
+    """The collector's next batch. When a worker died, the samples this iteration aggregated
+    are kept on disk (the buffer's metadata written: resuming keeps them, see ``run_dagger``)
+    and the run stops with one line saying so."""
+    try:
+        return next_batch(batches)
+    except CollectorWorkerLost as e:
+        buffer.dumps(state_dir / BUFFER)
+        then = (
+            f"to continue, run again with resume: {state_dir}"
+            if (state_dir / CHECKPOINT).exists()
+            else "no iteration had finished, so a new run starts over"
+        )
+        raise CollectorWorkerLost(
+            f"{state_dir}: iteration {iteration} stopped: {e}; the {len(buffer)} samples "
+            f"collected so far are saved in {state_dir / BUFFER}; {then}"
+        ) from e
 
 
 def buffer_shares(buffer: ReplayBuffer, last: int) -> dict[str, float]:

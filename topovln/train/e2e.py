@@ -35,11 +35,10 @@ import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
-from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import EnvBase, ParallelEnv, SerialEnv, TransformedEnv
-from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from topovln import keys
+from topovln.collectors import CollectorBackend, check_workers, open_collector
 from topovln.data.config import DatasetConfig
 from topovln.data.files import load_vocab
 from topovln.envs import NavEnvConfig
@@ -79,18 +78,22 @@ class E2EDaggerConfig(DaggerSchedule):
     eval_max_steps: int = 500
     """Actions before an evaluation episode is truncated (VLN-CE: 500)."""
     workers: int = 2
-    """Collector processes (MultiSyncCollector); 0 collects in this process (Collector)."""
+    """Collector workers (processes or Ray actors, see ``collector``); 0 collects in this
+    process (Collector)."""
     envs_per_worker: int = 1
-    """VLNEnvs per collector process (a SerialEnv)."""
+    """VLNEnvs per collector worker (a SerialEnv)."""
     frames_per_batch: int = 200
     """Frames per collector batch, over all workers."""
     eval_episodes: int = 12
     """Episodes of ``eval_split`` evaluated after each iteration (0: all)."""
     eval_workers: int = 2
     """VLNEnv processes of the per-iteration evaluation; 0 evaluates in this process."""
+    collector: CollectorBackend = field(default_factory=CollectorBackend)
+    """Where the collector workers run: this machine's processes or a Ray cluster."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check_workers(self)
         require_at_least(self, 0, "workers", "eval_episodes", "eval_workers")
         require_at_least(
             self,
@@ -332,29 +335,21 @@ class E2ETask(DaggerTask):
         mixing = DaggerMixing(1.0, seed=seeds[-1])
         policy = build_e2e_policy(cfg.agent, model, mixing)
         envs = [functools.partial(collection_env, cfg, self.dataset, s) for s in seeds[:-1]]
-        common = dict(frames_per_batch=cfg.frames_per_batch, total_frames=-1, compact_obs=True)
-        if cfg.workers == 0:
-            collector = Collector(
-                envs[0](), policy, auto_register_policy_transforms=False, **common
-            )
-        else:
-            collector = MultiSyncCollector(
-                envs,
-                policy=policy,  # used for weight extraction only; workers build theirs
-                policy_factory=[
-                    functools.partial(collection_policy, cfg.agent, s) for s in seeds[:-1]
-                ],
-                weight_sync_schemes={"policy": SharedMemWeightSyncScheme()},
-                cat_results="stack",
-                **common,
-            )
-        self._parts = (collector, mixing)
+        collector = open_collector(
+            cfg.collector,
+            envs,
+            policy,
+            [functools.partial(collection_policy, cfg.agent, s) for s in seeds[:-1]],
+            cfg.frames_per_batch,
+            in_process=cfg.workers == 0,
+        )
+        self._parts = (collector, policy, mixing)
         return collector
 
     def start_iteration(self, iteration: int, beta: float) -> None:
-        collector, mixing = self._parts
+        collector, policy, mixing = self._parts
         mixing.set_beta(beta)
-        collector.update_policy_weights_()
+        collector.update_policy_weights_(policy)
 
     def to_samples(self, batch: TensorDictBase, iteration: int) -> TensorDictBase:
         return self.assembler(batch, iteration)
