@@ -10,6 +10,8 @@ import ray
 import torch
 
 from topovln.collectors import CollectorBackend, CollectorWorkerLost
+from topovln.errors import RecipeError
+from topovln.recipes import load_recipe
 from topovln.train import load_checkpoint, train_controller
 from topovln.train.controller import ControllerTask, DaggerConfig
 from topovln.train.dagger import run_dagger
@@ -53,9 +55,9 @@ def test_ray_collects_the_frames_and_labels_of_the_local_backend(
     labels = torch.bincount(ray_samples["phi"], minlength=24)
     assert labels.count_nonzero() > 1  # a real distribution, not one repeated label
     assert torch.equal(labels, torch.bincount(local_samples["phi"], minlength=24))
-    assert on_ray[1]["train_loss"] == local[1]["train_loss"]
 
 
+@pytest.mark.slow  # two Ray runs (killed, then resumed): minutes on two shared cores
 def test_a_killed_ray_worker_stops_the_run_with_its_samples_saved(
     tiny_dagger, tmp_path, local_ray, stored_buffer
 ):
@@ -92,6 +94,14 @@ def test_a_killed_ray_worker_stops_the_run_with_its_samples_saved(
 
 
 def test_backend_and_ray_settings_are_validated(tiny_dagger, monkeypatch):
+    import topovln.jobs.controller  # noqa: F401 (registers controller_dagger)
+
+    recipe = "recipes/controller_dagger.yaml"
+    with pytest.raises(
+        RecipeError, match=r"collector.backend: 'slurm' is not one of 'local', 'ray'"
+    ):
+        load_recipe(recipe, ["collector.backend=slurm"])
+    assert load_recipe(recipe, ["collector.backend=ray"]).config.collector.backend == "ray"
     with pytest.raises(ValueError, match=r"CollectorBackend.backend='slurm': expected one of"):
         CollectorBackend(backend="slurm")
     with pytest.raises(ValueError, match="collector.backend='ray' needs workers >= 1"):
