@@ -16,7 +16,7 @@ dies (node lost, actor killed) surfaces as :class:`CollectorWorkerLost` from
 Example:
     >>> backend = CollectorBackend(backend="ray", ray_num_cpus=2)
     >>> collector = open_collector(backend, env_makers, policy, policy_factories, 240)
-    >>> collector.update_policy_weights_(policy)
+    >>> send_weights(collector, policy)
     >>> batch = next_batch(iter(collector))
 """
 
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -118,10 +119,9 @@ def open_collector(
     """A synchronous collector with one worker per env maker (worker ``w`` builds its env with
     ``env_makers[w]`` and its policy with ``policy_factories[w]``), or with ``in_process`` a
     ``Collector`` in this process running ``policy`` itself in ``env_makers[0]()``.
-    ``collector.update_policy_weights_(policy)`` sends ``policy``'s parameters and buffers to
-    the workers. Batches are [workers, *env batch, T] (in process: [*env batch, T]); the
-    ``("next", obs)`` copies are dropped (``compact_obs``: training reads the root
-    observations only)."""
+    :func:`send_weights` sends ``policy``'s parameters and buffers to the workers. Batches are
+    [workers, *env batch, T] (in process: [*env batch, T]); the ``("next", obs)`` copies are
+    dropped (``compact_obs``: training reads the root observations only)."""
     if len(env_makers) != len(policy_factories) or not env_makers:
         raise ValueError(
             f"open_collector: {len(env_makers)} env makers and {len(policy_factories)} "
@@ -147,6 +147,21 @@ def open_collector(
             total_frames=-1,
             **common,
         )
+    with warnings.catch_warnings():
+        # RayCollector warns that without a central policy its weight updates are no-ops;
+        # ours are explicit (update_policy_weights_(policy)).
+        warnings.filterwarnings("ignore", message="The policy is not an nn.Module")
+        return _ray_collector(backend, env_makers, policy_factories, frames_per_batch, common)
+
+
+def _ray_collector(
+    backend: CollectorBackend,
+    env_makers: Sequence[Callable[[], EnvBase]],
+    policy_factories: Sequence[Callable[[], nn.Module]],
+    frames_per_batch: int,
+    common: dict[str, Any],
+) -> BaseCollector:
+    """TorchRL's RayCollector, synchronous, one actor per env maker."""
     return Collector(
         list(env_makers),
         backend="ray",
@@ -169,6 +184,13 @@ def open_collector(
             },
         },
     )
+
+
+def send_weights(collector: BaseCollector, policy: nn.Module) -> None:
+    """Ship ``policy``'s parameters and buffers (DAgger's beta, switches) to ``collector``'s
+    workers; an in-process ``Collector`` runs ``policy`` itself and needs nothing."""
+    if type(collector) is not Collector:
+        collector.update_policy_weights_(policy)
 
 
 def next_batch(batches: Iterator[TensorDictBase]) -> TensorDictBase:

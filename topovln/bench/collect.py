@@ -2,7 +2,7 @@
 and 2 collector workers, all measured in one run on the preset's sizes.
 
 Every configuration runs the controller's real collection policy (C_high + DAgger mixing at
-beta 0.5, fresh weights shipped with ``update_policy_weights_``) in ``PlanFollowEnv`` with
+beta 0.5, fresh weights shipped with ``send_weights``) in ``PlanFollowEnv`` with
 expert labels, ``envs_per_worker`` envs a worker, through ``open_collector`` (the
 ``collector.backend`` of the DAgger recipes). The first batch (process or actor start, shader
 compilation, first resets) is timed apart as ``startup_s``. Ray is started here with as many
@@ -17,7 +17,7 @@ import os
 import time
 from dataclasses import replace
 
-from topovln.collectors import CollectorBackend, next_batch
+from topovln.collectors import CollectorBackend, next_batch, send_weights
 from topovln.modules.controller import HighLevelController
 from topovln.train.collection import build_collection_policy, make_collector
 from topovln.train.controller import DaggerConfig
@@ -74,7 +74,7 @@ def _rate(cfg: DaggerConfig, policy, seed: int, batches: int) -> tuple[float, fl
     t0 = time.perf_counter()
     collector = make_collector(cfg, policy, [seed + w for w in range(cfg.workers)])
     try:
-        collector.update_policy_weights_(policy)
+        send_weights(collector, policy)
         it = iter(collector)
         next_batch(it)
         startup = time.perf_counter() - t0

@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import torch
 
+from topovln.collectors import send_weights
 from topovln.modules.controller import ControllerLoss, HighLevelController
 from topovln.train.collection import build_collection_policy, make_collector
 from topovln.train.controller import DaggerConfig
@@ -53,7 +54,7 @@ def bench_controller(
         )
         collector = make_collector(cfg, policy, [seed + w for w in range(workers)])
         try:
-            collector.update_policy_weights_(policy)
+            send_weights(collector, policy)
             it = iter(collector)
             t0 = time.perf_counter()
             next(it)

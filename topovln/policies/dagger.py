@@ -1,6 +1,6 @@
 """DAgger mixing: per env, take the expert's action with probability beta.
 
-beta is a registered buffer, so `collector.update_policy_weights_()` ships a new value to the
+beta is a registered buffer, so `collector.update_policy_weights_(policy)` ships a new value to the
 collector's workers together with the weights. The draws come from the module's own seeded
 torch Generator: the same seed and call sequence give the same choices.
 

@@ -14,7 +14,7 @@ Example:
     >>> policy, mixing, localisation = build_collection_policy(ccfg, c_high, seed=0)
     >>> collector = make_collector(config, policy, seeds=[1, 2])
     >>> mixing.set_beta(0.75); localisation.set_enabled(False)
-    >>> collector.update_policy_weights_(policy)
+    >>> send_weights(collector, policy)
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def make_collector(
     """``config.workers`` collector workers on ``config.collector``'s backend (worker w seeds
     its envs and DAgger draws with ``seeds[w]``), or with 0 workers a Collector in this process
     running ``policy`` itself. Batches are [workers, envs_per_worker, T] (or
-    [envs_per_worker, T]); ``collector.update_policy_weights_(policy)`` ships the weights."""
+    [envs_per_worker, T]); ``send_weights(collector, policy)`` ships the weights."""
     n = max(config.workers, 1)
     if len(seeds) != n:
         raise ValueError(f"make_collector: {len(seeds)} seeds for {n} workers")

@@ -24,7 +24,7 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 
-from topovln.collectors import CollectorBackend, check_workers
+from topovln.collectors import CollectorBackend, check_workers, send_weights
 from topovln.envs import NavEnvConfig
 from topovln.envs.plan_follow import TASKS, PlanFollowConfig
 from topovln.errors import require_at_least
@@ -174,7 +174,7 @@ class ControllerTask(DaggerTask):
         collector, policy, mixing, localisation = self._collector_parts
         mixing.set_beta(beta)
         localisation.set_enabled(iteration == 0)  # the offline stage localises as the expert
-        collector.update_policy_weights_(policy)
+        send_weights(collector, policy)
 
     def to_samples(self, batch: TensorDictBase, iteration: int) -> TensorDictBase:
         return frames_to_samples(batch, self.config.env.depth_scale, iteration)

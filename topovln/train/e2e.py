@@ -38,7 +38,7 @@ from torch import nn
 from torchrl.envs import EnvBase, ParallelEnv, SerialEnv, TransformedEnv
 
 from topovln import keys
-from topovln.collectors import CollectorBackend, check_workers, open_collector
+from topovln.collectors import CollectorBackend, check_workers, open_collector, send_weights
 from topovln.data.config import DatasetConfig
 from topovln.data.files import load_vocab
 from topovln.envs import NavEnvConfig
@@ -349,7 +349,7 @@ class E2ETask(DaggerTask):
     def start_iteration(self, iteration: int, beta: float) -> None:
         collector, policy, mixing = self._parts
         mixing.set_beta(beta)
-        collector.update_policy_weights_(policy)
+        send_weights(collector, policy)
 
     def to_samples(self, batch: TensorDictBase, iteration: int) -> TensorDictBase:
         return self.assembler(batch, iteration)
