@@ -25,6 +25,10 @@ BENCHES: dict[str, tuple[str, str]] = {
         "topovln.bench.scene:bench_scene",
         "a house exported to .glb and loaded back: grid IoU, geodesic error, panorama PSNR",
     ),
+    "collect": (
+        "topovln.bench.collect:bench_collect",
+        "DAgger collection frames/s: local backend vs Ray, 1 and 2 workers, and their ratios",
+    ),
     "vln": ("topovln.bench.vln:bench_vln", "VLN evaluation: env steps/s, policy ms, agent steps/s"),
 }
 
