@@ -9,6 +9,7 @@ import pytest
 import ray
 import torch
 
+from topovln import keys
 from topovln.collectors import CollectorBackend, CollectorWorkerLost
 from topovln.errors import RecipeError
 from topovln.recipes import load_recipe
@@ -55,6 +56,30 @@ def test_ray_collects_the_frames_and_labels_of_the_local_backend(
     labels = torch.bincount(ray_samples["phi"], minlength=24)
     assert labels.count_nonzero() > 1  # a real distribution, not one repeated label
     assert torch.equal(labels, torch.bincount(local_samples["phi"], minlength=24))
+
+
+@pytest.mark.parametrize("backend", ["local", pytest.param("ray", marks=pytest.mark.slow)])
+def test_sent_weights_reach_the_collector_workers(tiny_dagger, backend, request):
+    """After send_weights, the workers act with the learner's new weights (here all zero, so
+    C_high's logits in the collected frames are exactly zero)."""
+    if backend == "ray":
+        request.getfixturevalue("local_ray")
+    task = ControllerTask(two_workers(tiny_dagger, backend))
+    torch.manual_seed(0)
+    model = task.make_model().eval()
+    collector = task.open_collection(model, [1, 2, 3])
+    try:
+        batches = iter(collector)
+        task.start_iteration(1, 0.0)  # beta 0: the learner acts on every step
+        assert next(batches)[keys.CTRL_PHI_LOGITS].abs().max() > 0
+        with torch.no_grad():
+            for p in model.parameters():
+                p.zero_()
+        task.start_iteration(1, 0.0)
+        next(batches)  # a batch may have been under way when the weights were sent
+        assert next(batches)[keys.CTRL_PHI_LOGITS].abs().max() == 0
+    finally:
+        collector.shutdown()
 
 
 @pytest.mark.slow  # two Ray runs (killed, then resumed): minutes on two shared cores
