@@ -18,7 +18,7 @@ ORDER = [
     "train",
     "evaluate",
 ]
-BASE = {"keys", "io", "errors", "presets", "devices"}  # anything may import these
+BASE = {"keys", "io", "errors", "presets", "devices", "distributed"}  # anything may import these
 SERVICES = {"recipes", "tracking"}  # configs and run logging, for the training and evaluation loops
 TOP = {"jobs", "bench", "commands", "cli"}
 

@@ -110,6 +110,10 @@ def _run(args: argparse.Namespace) -> None:
     from topovln.tracking import run_recipe  # imports torch: only once the recipe is valid
 
     run_dir, summary = run_recipe(recipe)
+    from topovln.distributed import is_main
+
+    if not is_main():
+        return  # under torchrun, rank 0 reports
     metrics = " ".join(f"{k}={_fmt(v)}" for k, v in summary.items() if _is_scalar(v))
     print(f"{run_dir}: {metrics}" if metrics else str(run_dir))
 

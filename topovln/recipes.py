@@ -153,10 +153,15 @@ class Job:
     name: str
     config: type
     run: Callable[[Recipe[Any], Run], Mapping[str, Any]]
+    # Whether the job runs under `torchrun --nproc_per_node N` (data-parallel training).
+    distributed: bool = False
 
 
-def register_job(name: str, *, config: type) -> Callable[[Callable], Callable]:
-    """Register the decorated function as job `name`, configured by the dataclass `config`.
+def register_job(
+    name: str, *, config: type, distributed: bool = False
+) -> Callable[[Callable], Callable]:
+    """Register the decorated function as job `name`, configured by the dataclass `config`;
+    `distributed`: the job may run as several processes under torchrun (topovln.distributed).
 
     Example:
         >>> @register_job("hello", config=HelloConfig)  # doctest: +SKIP
@@ -173,7 +178,7 @@ def register_job(name: str, *, config: type) -> Callable[[Callable], Callable]:
         previous = _REGISTRY.get(name)
         if previous is not None and _qualname(previous.run) != _qualname(func):
             raise TypeError(f"job {name!r} is already registered by {_qualname(previous.run)}")
-        _REGISTRY[name] = Job(name, config, func)
+        _REGISTRY[name] = Job(name, config, func, distributed)
         return func
 
     return decorator

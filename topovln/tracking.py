@@ -73,13 +73,25 @@ class Run:
     """
 
     def __init__(
-        self, dir: Path, loggers: Mapping[str, Any], prefix: str = "", owns_loggers: bool = True
+        self,
+        dir: Path,
+        loggers: Mapping[str, Any],
+        prefix: str = "",
+        owns_loggers: bool = True,
+        writes: bool = True,
     ) -> None:
         self.dir = dir
         self.prefix = prefix  # metric and media names of a stage start with it
         self._loggers = dict(loggers)  # backend name -> TorchRL Logger
         self._owns_loggers = owns_loggers
+        self._writes = writes  # False: a rank > 0 of a distributed job, which writes nothing
         self._summary: dict[str, Any] = {}
+
+    @classmethod
+    def follower(cls, dir: str | os.PathLike[str]) -> Run:
+        """The run in `dir` as the ranks > 0 of a distributed job see it: the same directory,
+        no loggers, nothing written (rank 0's Run writes the files and the logs)."""
+        return cls(Path(dir), {}, writes=False)
 
     @classmethod
     def create(
@@ -116,8 +128,9 @@ class Run:
         """A view of this run for one stage of a pipeline: files go to `<dir>/<name>/`, metric
         names get the prefix `<name>/`, the loggers are shared (closing the view keeps them)."""
         path = self.dir / name
-        path.mkdir(parents=True, exist_ok=True)
-        return Run(path, self._loggers, f"{self.prefix}{name}/", owns_loggers=False)
+        if self._writes:
+            path.mkdir(parents=True, exist_ok=True)
+        return Run(path, self._loggers, f"{self.prefix}{name}/", False, self._writes)
 
     def log_scalars(self, values: Mapping[str, Any], step: int) -> None:
         """Log scalar metrics (numbers, numpy or 0-d torch values) at `step`."""
@@ -131,6 +144,8 @@ class Run:
         `image` is a file, or an RGB uint8 array [H, W, 3] (or grey [H, W]).
         """
         out = self.dir / "images" / f"{name}_{step:06d}.png"
+        if not self._writes:
+            return out
         if isinstance(image, np.ndarray):
             _write_png(out, image)
         else:
@@ -142,6 +157,8 @@ class Run:
     def log_video(self, name: str, frames: np.ndarray, step: int, fps: int = 4) -> Path:
         """Save RGB uint8 frames [T, H, W, 3] as `videos/<name>_<step>.mp4` and log them."""
         frames = _check_rgb(frames, ndim=4, what="video frames [T, H, W, 3]")
+        if not self._writes:
+            return self.dir / "videos" / f"{name}_{step:06d}.mp4"
         out = write_mp4(self.dir / "videos" / f"{name}_{step:06d}.mp4", frames, fps)
         self._log_media(name, "Video", out, step)
         return out
@@ -149,6 +166,8 @@ class Run:
     def summary(self, values: Mapping[str, Any]) -> None:
         """Add final metrics to `summary.json` (rewritten atomically) and the wandb summary."""
         self._summary.update({k: _plain(v) for k, v in values.items()})
+        if not self._writes:
+            return
         text = json.dumps(self._summary, indent=2, sort_keys=True)
         atomic_write_text(self.dir / "summary.json", text + "\n")
         if "wandb" in self._loggers:
@@ -184,19 +203,48 @@ def run_recipe(recipe: Recipe[Any]) -> tuple[Path, dict[str, Any]]:
     Seeds torch's global generator with `recipe.seed` first, so module initialisation is
     reproducible; jobs seed their own numpy Generators from `recipe.seed`.
 
+    Under `torchrun --nproc_per_node N` (a job registered with `distributed=True`), every rank
+    joins the process group; rank 0 makes the run directory and broadcasts it, and the other
+    ranks run the job in it through `Run.follower`, writing nothing.
+
     Example:
         >>> run_dir, summary = run_recipe(load_recipe("recipes/quickstart.yaml"))  # doctest: +SKIP
     """
     import torch
 
+    from topovln import distributed
+
     job = get_job(recipe.job)
+    if distributed.world_size() > 1 and not job.distributed:
+        raise TopovlnError(
+            f"job {job.name!r} runs as one process; start it without torchrun "
+            f"(WORLD_SIZE={distributed.world_size()})"
+        )
     torch.manual_seed(recipe.seed)
-    with Run.from_recipe(recipe) as run:
+    with distributed.process_group(), _open_run(recipe) as run:
         summary = job.run(recipe, run)
         if not isinstance(summary, Mapping):
             raise TypeError(f"job {job.name!r} returned {summary!r}, not a dict of metrics")
         run.summary(summary)
         return run.dir, dict(summary)
+
+
+def _open_run(recipe: Recipe[Any]) -> Run:
+    """This rank's Run: rank 0 makes the run directory and broadcasts it to the other ranks,
+    which follow it (one process: simply `Run.from_recipe`)."""
+    from topovln import distributed
+
+    run = None
+    try:
+        if distributed.is_main():
+            run = Run.from_recipe(recipe)
+    finally:  # the other ranks wait for the directory even when rank 0 failed to make it
+        run_dir = distributed.broadcast(None if run is None else str(run.dir))
+    if run is not None:
+        return run
+    if run_dir is None:
+        raise TopovlnError("rank 0 could not open the run directory (see its error)")
+    return Run.follower(run_dir)
 
 
 def _new_run_dir(runs_dir: Path, name: str) -> Path:

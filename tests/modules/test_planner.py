@@ -369,7 +369,9 @@ def test_bce_loss_is_half_node_ce_half_stop_bce() -> None:
     node_logits = torch.tensor([[2.0, 0.0, -1.0], [0.5, 1.5, 0.0], [0.0, 0.0, 3.0]])
     stop_logit = torch.tensor([-1.0, 0.5, 2.0])
     target = torch.tensor([0, 1, 3])  # node, node, stop (N = 3)
-    loss = step_loss("cmtp_bce", node_logits, stop_logit, torch.zeros(3, dtype=torch.long), target)
+    loss = step_loss(
+        "cmtp_bce", node_logits, stop_logit, torch.zeros(3, dtype=torch.long), target
+    ).value()
     ce = torch.nn.functional.cross_entropy(node_logits[:2], target[:2])
     bce = torch.nn.functional.binary_cross_entropy_with_logits(
         stop_logit, torch.tensor([0.0, 0.0, 1.0])

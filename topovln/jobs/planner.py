@@ -14,7 +14,7 @@ from topovln.train.planner import PlannerTrainConfig, pretrain_node_encoder, tra
 from topovln.viz.attention import attention_figure
 
 
-@register_job("planner_train", config=PlannerTrainConfig)
+@register_job("planner_train", config=PlannerTrainConfig, distributed=True)
 def run_planner_train(recipe: Recipe[PlannerTrainConfig], run: Run) -> dict:
     cfg = recipe.config
     return train_planner(

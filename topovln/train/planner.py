@@ -2,9 +2,15 @@
 linear warm-up and decay, per-epoch validation, atomic checkpoints each epoch, exact resume.
 
 Every epoch: shuffled batches of `batch_size` samples (padded maps, tokens, ground-truth node
-paths); one optimiser step each. Then validation on `val_split`: teacher-forced loss and
-accuracy, and the plans' SR / OS / NE (greedy decoding, plan executed by teleporting to its
-nodes; success = geodesic distance from the last node to the goal < the episode's radius).
+paths); one optimiser step each. Under `torchrun --nproc_per_node N` (see topovln.distributed)
+every rank draws the same global batches and trains on every N-th sample of each
+(DistributedDataParallel, BatchNorm statistics synchronised over the ranks), with the losses
+divided by the global batch's counts (`Means`), so the steps are those of one process with the
+same `batch_size`; rank 0 validates, broadcasts the metrics and writes the checkpoints.
+
+Then validation on `val_split`: teacher-forced loss and accuracy, and the plans' SR / OS / NE
+(greedy decoding, plan executed by teleporting to its nodes; success = geodesic distance from
+the last node to the goal < the episode's radius).
 `out_dir/checkpoints/last.pt` is rewritten atomically after every epoch and `best.pt` whenever the
 validation SR (OS for cmtp_ns, which never stops) improves; `resume` continues from such a file
 with the model, optimiser, scheduler, epoch and both RNG states restored, so a resumed run ends
@@ -18,7 +24,6 @@ Example:
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import time
@@ -29,7 +34,9 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
+from topovln import distributed
 from topovln.data.files import load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.devices import check_device, make_deterministic, resolve_device
@@ -58,9 +65,11 @@ from topovln.modules.planner.checkpoint import (
     save_planner_checkpoint,
     stop_aware,
 )
+from topovln.modules.planner.loss import Means
 from topovln.train.planner_data import (
     MAP_KIND_CHOICES,
     PlannerData,
+    batch_starts,
     load_planner_data,
     map_kinds,
 )
@@ -292,7 +301,34 @@ def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> di
     }
 
 
-# --- checkpoints -----------------------------------------------------------------------------
+class TeacherForced(nn.Module):
+    """The planner's teacher-forced pass as `forward`, the call DistributedDataParallel wraps
+    (it synchronises gradients only for passes through its own forward)."""
+
+    def __init__(self, model: CMTP | GNNPlanner) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, batch: Any, prefixes: int, draw: torch.Tensor | None) -> Any:
+        return self.model.forward_teacher_forced(batch, prefixes, draw)
+
+
+def global_means(loss: Means, accuracy: Means) -> tuple[torch.Tensor, float, float]:
+    """(loss to back-propagate, loss and accuracy of the global batch) from this rank's share.
+
+    Each rank divides its totals by the counts summed over the ranks and scales by the number
+    of ranks, as DistributedDataParallel averages gradients: the average is the gradient of the
+    global batch's loss. One process gets its own loss back."""
+    j = len(loss.weights)
+    counts = distributed.all_sum(torch.cat([loss.counts, accuracy.counts]))
+    mine = loss.value(counts[:j])
+    values = distributed.all_sum(torch.stack([mine.detach(), accuracy.value(counts[j:])]))
+    return mine * distributed.world_size(), float(values[0]), float(values[1])
+
+
+def rank_seed(seed: int, rank: int) -> int:
+    """The torch seed of rank `rank` > 0 (dropout), distinct per rank."""
+    return int(np.random.SeedSequence([seed, rank]).generate_state(1)[0])
 
 
 # --- the loop --------------------------------------------------------------------------------
@@ -311,33 +347,37 @@ def train_planner(
     counts, and the encoder pretraining metrics when it ran)."""
     if config.threads:
         torch.set_num_threads(config.threads)
+    world, rank = distributed.world_size(), distributed.rank()
+    if config.batch_size < 2 * world:
+        raise ValueError(
+            f"PlannerTrainConfig.batch_size={config.batch_size}: {world} ranks need >= 2 samples "
+            f"each per batch (batch_size >= {2 * world})"
+        )
     log = log or (lambda values, step: None)
-    extractor, pretrained = node_extractor(config.features, source, seed, log)
-    vocab = load_vocab(config.dataset)
-    pcfg = replace(config.planner, node_feat_dim=extractor.dim, vocab_size=len(vocab.words))
-    kinds = map_kinds(config.map_kind)
-    load = time.perf_counter()
-    cache = config.features.cache_dir
-    train = load_planner_data(
-        source, "train", kinds, extractor, cache, pcfg.max_instr_len, pcfg.n_traj_positions
-    )
-    val = load_planner_data(
-        source, config.val_split, kinds, extractor, cache, pcfg.max_instr_len, pcfg.n_traj_positions
-    )
-    load_s = time.perf_counter() - load
+    with distributed.main_first():  # rank 0 pretrains and caches features, the others read
+        extractor, pretrained = node_extractor(config.features, source, seed, log)
+        vocab = load_vocab(config.dataset)
+        pcfg = replace(config.planner, node_feat_dim=extractor.dim, vocab_size=len(vocab.words))
+        kinds = map_kinds(config.map_kind)
+        load = time.perf_counter()
+        cache, tokens, nodes = config.features.cache_dir, pcfg.max_instr_len, pcfg.n_traj_positions
+        train = load_planner_data(source, "train", kinds, extractor, cache, tokens, nodes)
+        val = load_planner_data(source, config.val_split, kinds, extractor, cache, tokens, nodes)
+        load_s = time.perf_counter() - load
 
     device = resolve_device(config.device)
     make_deterministic(device)
-    model = build_planner(pcfg, seed).to(device)
+    model = distributed.sync_batchnorm(build_planner(pcfg, seed).to(device), device)
     opt = torch.optim.AdamW(param_groups(model, config.weight_decay), lr=config.lr)
-    steps_per_epoch = math.ceil(len(train) / config.batch_size)
-    if len(train) > 1 and len(train) % config.batch_size == 1:
-        steps_per_epoch -= 1  # the last sample joins the batch before
+    min_last = 2 * world  # a smaller last batch joins the one before: two samples per rank
+    steps_per_epoch = len(batch_starts(len(train), config.batch_size, min_last))
     total = config.epochs * steps_per_epoch
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, warmup_linear(max(1, round(config.warmup_fraction * total)), total)
     )
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed)  # the same on every rank: the same global batches
+    if rank:
+        torch.manual_seed(rank_seed(seed, rank))  # dropout differs between ranks
     history: list[dict[str, float]] = []
     first_epoch = 0
     if config.resume is not None:
@@ -351,7 +391,11 @@ def train_planner(
         opt.load_state_dict(state["optimizer"])  # follows the parameters' device
         sched.load_state_dict(state["scheduler"])
         rng.bit_generator.state = state["numpy_rng"]
-        torch.set_rng_state(state["torch_rng"])
+        ranks = state.get("torch_rng_ranks", [state["torch_rng"]])
+        if len(ranks) == world:
+            torch.set_rng_state(ranks[rank])
+        elif rank == 0:  # another number of ranks: rank 0 continues, the others start afresh
+            torch.set_rng_state(state["torch_rng"])
         history = list(state["history"])
         first_epoch = state["epoch"] + 1
         if first_epoch >= config.epochs:
@@ -363,25 +407,32 @@ def train_planner(
     key = "sr" if stop_aware(pcfg.variant) else "os"
     ckpt_dir = Path(out_dir) / "checkpoints"
     previous_best = None if config.resume is None else Path(config.resume).with_name("best.pt")
-    if previous_best is not None and previous_best.is_file():
+    if previous_best is not None and previous_best.is_file() and distributed.is_main():
         with atomic_path(ckpt_dir / "best.pt") as tmp:  # the best epoch may predate the resume
             shutil.copyfile(previous_best, tmp)
     step = first_epoch * steps_per_epoch
     train_time = 0.0
+    net = distributed.data_parallel(TeacherForced(model), device)
+    prefixes = config.prefixes_per_path
     for epoch in range(first_epoch, config.epochs):
-        model.train()
+        net.train()
         t0 = time.perf_counter()
         loss_sum = acc_sum = 0.0
-        for rows, batch in train.batches(config.batch_size, rng, config.bucket_pool):
-            out = model.forward_teacher_forced(batch.to(device), config.prefixes_per_path)
+        for rows in train.batch_rows(config.batch_size, rng, config.bucket_pool, min_last):
+            mine = distributed.shard(len(rows))
+            draw = None
+            if prefixes:  # the plan steps trained, drawn for the global batch
+                longest = max(len(train.samples[r].path) for r in rows)
+                draw = torch.from_numpy(rng.random((len(rows), longest))[mine])
+            out = net(train.collate(rows[mine]).to(device), prefixes, draw)
+            rank_loss, loss, acc = global_means(out.loss_terms, out.accuracy_terms)
             opt.zero_grad()
-            out.loss.backward()
+            rank_loss.backward()
             if config.grad_clip:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
             opt.step()
             sched.step()
             step += 1
-            loss, acc = float(out.loss.detach()), float(out.accuracy)
             loss_sum += loss * len(rows)
             acc_sum += acc * len(rows)
             log(
@@ -390,12 +441,13 @@ def train_planner(
             )
         epoch_s = time.perf_counter() - t0
         train_time += epoch_s
+        scores = validate(model, val, config.batch_size) if distributed.is_main() else None
         metrics = {
             "epoch": epoch,
             "train_loss": loss_sum / len(train),
             "train_accuracy": acc_sum / len(train),
             "epoch_s": epoch_s,
-            **{f"val_{k}": v for k, v in validate(model, val, config.batch_size).items()},
+            **{f"val_{k}": v for k, v in distributed.broadcast(scores).items()},
         }
         history.append(metrics)
         log({f"epoch/{k}": v for k, v in metrics.items() if k != "epoch"}, epoch)
@@ -413,15 +465,20 @@ def train_planner(
             torch_rng=torch.get_rng_state(),
             history=history,
         )
-        save_planner_checkpoint(ckpt_dir / "last.pt", state)
-        if metrics[f"val_{key}"] >= max(h[f"val_{key}"] for h in history):
-            save_planner_checkpoint(ckpt_dir / "best.pt", state)
+        torch_rngs = distributed.gather(torch.get_rng_state())
+        if world > 1:
+            state["torch_rng_ranks"] = torch_rngs
+        if distributed.is_main():
+            save_planner_checkpoint(ckpt_dir / "last.pt", state)
+            if metrics[f"val_{key}"] >= max(h[f"val_{key}"] for h in history):
+                save_planner_checkpoint(ckpt_dir / "best.pt", state)
 
     best = max(history, key=lambda h: (h[f"val_{key}"], h["epoch"]))
     chosen = ckpt_dir / ("best.pt" if config.select == "best" else "last.pt")
-    if config.export is not None:
+    if config.export is not None and distributed.is_main():
         with atomic_path(config.export) as tmp:
             shutil.copyfile(chosen, tmp)
+    distributed.barrier()  # every rank returns once rank 0's files are written
     final = history[-1]
     return {
         "variant": pcfg.variant,
@@ -437,6 +494,7 @@ def train_planner(
         "export": config.export,
         "data_load_s": load_s,
         "train_s": train_time,
+        "ranks": world,
         "train_samples_per_s": len(train) * len(history) / max(train_time, 1e-9)
         if first_epoch == 0
         else None,

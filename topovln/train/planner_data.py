@@ -111,6 +111,15 @@ def episode_samples(
     return samples, dict(counts)
 
 
+def batch_starts(n: int, batch_size: int, min_last: int = 2) -> list[int]:
+    """Where each batch of `n` samples starts: every `batch_size`, except that a last batch of
+    fewer than `min_last` samples joins the one before."""
+    cuts = list(range(0, n, batch_size))
+    if len(cuts) > 1 and n - cuts[-1] < min_last:
+        cuts.pop()
+    return cuts
+
+
 class PlannerData:
     """Samples with their maps: padded batches and node-to-goal geodesics (memoised)."""
 
@@ -184,8 +193,20 @@ class PlannerData:
     def batches(
         self, batch_size: int, rng: np.random.Generator | None = None, pool: int = 0
     ) -> Iterator[tuple[np.ndarray, TensorDict]]:
-        """(rows, batch) pairs over all samples, shuffled by `rng` (in order without). A last
-        batch of a single sample joins the one before (BatchNorm needs two graphs).
+        """(rows, batch) pairs over all samples: `batch_rows`, each collated."""
+        for rows in self.batch_rows(batch_size, rng, pool):
+            yield rows, self.collate(rows)
+
+    def batch_rows(
+        self,
+        batch_size: int,
+        rng: np.random.Generator | None = None,
+        pool: int = 0,
+        min_last: int = 2,
+    ) -> list[np.ndarray]:
+        """The rows of each batch over all samples, shuffled by `rng` (in order without). A
+        last batch of fewer than `min_last` samples joins the one before (BatchNorm needs two
+        graphs; data-parallel training asks two per rank).
 
         `pool` > 0 buckets by map size: each run of `pool` batches' worth of shuffled samples is
         sorted by node count before it is cut, and the batches are shuffled again, so a batch
@@ -198,15 +219,11 @@ class PlannerData:
             run = pool * batch_size
             chunks = [order[i : i + run] for i in range(0, len(order), run)]
             order = np.concatenate([c[np.argsort(size[c], kind="stable")] for c in chunks])
-        cuts = list(range(0, len(order), batch_size))
-        if len(cuts) > 1 and len(order) - cuts[-1] == 1:
-            cuts.pop()
+        cuts = batch_starts(len(order), batch_size, min_last)
         spans = [(c, cuts[i + 1] if i + 1 < len(cuts) else len(order)) for i, c in enumerate(cuts)]
         if pool and rng is not None:
             spans = [spans[i] for i in rng.permutation(len(spans))]
-        for start, stop in spans:
-            rows = order[start:stop]
-            yield rows, self.collate(rows)
+        return [order[start:stop] for start, stop in spans]
 
     def pad_fraction(self, batches: Iterable[np.ndarray], steps: bool = True) -> float:
         """Padded share of the map tokens the planner's attention sees over `batches` (row

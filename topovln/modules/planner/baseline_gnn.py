@@ -18,7 +18,7 @@ from torch import nn
 from topovln.modules.planner.batch import PlannerInputs, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
-from topovln.modules.planner.loss import goal_loss
+from topovln.modules.planner.loss import Means, goal_loss, mean_of
 from topovln.modules.planner.transformer import LanguageEncoder
 
 
@@ -26,8 +26,10 @@ from topovln.modules.planner.transformer import LanguageEncoder
 class GoalOutput:
     """Goal classification of a batch with ground-truth paths."""
 
-    loss: torch.Tensor  # scalar
+    loss: torch.Tensor  # scalar: loss_terms.value()
     accuracy: torch.Tensor  # scalar: share of samples whose top node is the path's last node
+    loss_terms: Means  # the loss as totals and counts (what data-parallel training reduces)
+    accuracy_terms: Means  # the accuracy likewise
     goal_logits: torch.Tensor  # float [B, N], -inf at padded nodes
     target: torch.Tensor  # int64 [B]: the path's last node
 
@@ -69,16 +71,21 @@ class GNNPlanner(nn.Module):
         )
         return self.head(nodes).squeeze(-1).masked_fill(~inputs.node_mask, -torch.inf)
 
-    def forward_teacher_forced(self, batch: TensorDictBase, prefixes: int = 0) -> GoalOutput:
+    def forward_teacher_forced(
+        self, batch: TensorDictBase, prefixes: int = 0, draw: torch.Tensor | None = None
+    ) -> GoalOutput:
         """Goal loss against the last node of the ground-truth path ("expert", "plan"); one
-        prediction per episode, so `prefixes` (CMTP's step sampling) does not apply."""
+        prediction per episode, so `prefixes` and `draw` (CMTP's step sampling) do not apply."""
         inputs = PlannerInputs.from_tensordict(batch)
         path = target_path(batch, inputs.node_mask)
         goal = path.gather(1, ((path >= 0).sum(1, keepdim=True) - 1)).squeeze(1)
         logits = self(inputs)
+        loss, hits = goal_loss(logits, goal), mean_of((logits.argmax(1) == goal).float())
         return GoalOutput(
-            loss=goal_loss(logits, goal),
-            accuracy=(logits.argmax(1) == goal).float().mean(),
+            loss=loss.value(),
+            accuracy=hits.value(),
+            loss_terms=loss,
+            accuracy_terms=hits,
             goal_logits=logits,
             target=goal,
         )

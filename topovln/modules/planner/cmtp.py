@@ -27,7 +27,7 @@ from topovln.modules.planner.actions import action_log_probs, choose_actions
 from topovln.modules.planner.batch import PlannerInputs, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
-from topovln.modules.planner.loss import step_loss
+from topovln.modules.planner.loss import Means, mean_of, step_loss
 from topovln.modules.planner.transformer import CrossModalEncoder, Encoder, LanguageEncoder
 
 
@@ -64,8 +64,10 @@ class StepOutput:
 class TeacherForcedOutput:
     """All steps of the ground-truth paths, padded to [B, T] (T = longest path)."""
 
-    loss: torch.Tensor  # scalar
+    loss: torch.Tensor  # scalar: loss_terms.value()
     accuracy: torch.Tensor  # scalar: share of steps whose greedy action is the target
+    loss_terms: Means  # the loss as totals and counts (what data-parallel training reduces)
+    accuracy_terms: Means  # the accuracy likewise
     node_logits: torch.Tensor  # float [B, T, N]; step s predicts what follows path[:, :s + 1]
     stop_logit: torch.Tensor | None  # float [B, T]
     target: torch.Tensor  # int64 [B, T]: target action (N = stop), -1 at padded steps
@@ -160,7 +162,7 @@ class CMTP(nn.Module):
         return self.step(self.encode(inputs), prefix, return_attention)
 
     def forward_teacher_forced(
-        self, batch: TensorDictBase, prefixes: int = 0
+        self, batch: TensorDictBase, prefixes: int = 0, draw: torch.Tensor | None = None
     ) -> TeacherForcedOutput:
         """The steps of the ground-truth paths (key ("expert", "plan")) in one batched pass.
 
@@ -169,7 +171,10 @@ class CMTP(nn.Module):
         Every step runs the whole map and cross-modal stack (the trajectory positions change the
         map input), so `prefixes` > 0 runs only that many steps of each path, drawn uniformly
         without replacement (torch's RNG): an unbiased estimate of each path's mean step loss at
-        about prefixes / T of the cost. 0 runs every step.
+        about prefixes / T of the cost. 0 runs every step. `draw` (float [B, >= T], uniform)
+        are the random keys that pick them (each path's `prefixes` lowest); None draws them
+        here. A trainer that shards a batch over ranks draws them for the whole batch and passes
+        each rank its rows, so the steps trained do not depend on the number of ranks.
         """
         inputs = PlannerInputs.from_tensordict(batch)
         b, n = inputs.node_mask.shape
@@ -180,7 +185,8 @@ class CMTP(nn.Module):
         steps = torch.arange(t_max, device=path.device)
         step_mask = steps[None] < n_steps[:, None]
         if prefixes and prefixes < t_max:
-            draw = torch.rand(b, t_max).to(path.device).masked_fill(~step_mask, 2.0)
+            draw = torch.rand(b, t_max) if draw is None else draw[:, :t_max]
+            draw = draw.to(path.device).masked_fill(~step_mask, 2.0)
             rank = draw.argsort(1).argsort(1)
             step_mask = step_mask & (rank < prefixes)
         row, s = step_mask.nonzero().unbind(1)
@@ -202,7 +208,9 @@ class CMTP(nn.Module):
         loss = step_loss(
             variant, out.node_logits, out.stop_logit, last, target, self.config.stop_bce_weight
         )
-        hit = choose_actions(variant, out.node_logits, out.stop_logit, last) == target
+        hits = mean_of(
+            (choose_actions(variant, out.node_logits, out.stop_logit, last) == target).float()
+        )
         node_logits = out.node_logits.new_full((b, t_max, n), -torch.inf)
         node_logits[row, s] = out.node_logits
         stop_logit = None
@@ -212,8 +220,10 @@ class CMTP(nn.Module):
         padded_target = path.new_full((b, t_max), -1)
         padded_target[row, s] = target
         return TeacherForcedOutput(
-            loss=loss,
-            accuracy=hit.float().mean() if hit.numel() else loss.new_zeros(()),
+            loss=loss.value(),
+            accuracy=hits.value(),
+            loss_terms=loss,
+            accuracy_terms=hits,
             node_logits=node_logits,
             stop_logit=stop_logit,
             target=padded_target,
