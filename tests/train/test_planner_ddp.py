@@ -1,0 +1,168 @@
+"""Planner training under `torchrun --nproc_per_node 2` (gloo, CPU) against one process: the
+data-parallel pieces exactly (float64, tests/train/ddp_check.py), one epoch of the tiny planner
+through `topovln run` (per-step losses, validation, rank 0's checkpoint loaded in one process),
+and the one-line errors of a distributed launch."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from topovln.cli import main
+from topovln.errors import TopovlnError
+from topovln.modules.planner.checkpoint import load_planner, read_planner_checkpoint
+from topovln.recipes import load_recipe
+from topovln.tracking import Run, run_recipe
+
+ROOT = Path(__file__).resolve().parents[2]
+# Measured here (2 CPU cores): the largest per-step gap of two ranks vs one process was 1.1e-3;
+# one process fed each batch's rows in reverse order drifts as far (1.2e-3), while ranks that
+# skip the gradient all-reduce drift 2e-2 to 1.2e-1 (the float32 planner amplifies summation
+# order, so its curve cannot match more closely than the order of its sums allows).
+LOSS_TOLERANCE = 5e-3
+TINY_PLANNER = dict(
+    d_model=32,
+    gnn_out_dim=32,
+    gnn_node_dim=32,
+    gnn_hidden=32,
+    gnn_edge_in_dim=8,
+    gnn_edge_dim=16,
+    gnn_global_dim=16,
+    d_ff=64,
+    n_heads=2,
+    lang_layers=1,
+    map_layers=1,
+    cross_layers=1,
+    max_steps=8,
+    n_traj_positions=32,
+    dropout=0.0,  # dropout masks are drawn per rank: no step-by-step comparison with them
+)
+
+
+def torchrun(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """`python -m torch.distributed.run --standalone --nproc_per_node 2 ARGS`, one thread a rank."""
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
+    done = subprocess.run([*cmd, *args], cwd=cwd, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return done
+
+
+def relative(a: torch.Tensor, b: torch.Tensor) -> float:
+    return float((a - b).abs().max() / b.abs().max())
+
+
+def losses(run_dir: Path) -> dict[int, float]:
+    text = (run_dir / "csv" / "scalars" / "train" / "loss.csv").read_text()
+    return {int(s): float(v) for s, v in (line.split(",") for line in text.split())}
+
+
+@pytest.fixture(scope="module")
+def recipe(synthetic_planner_dataset, tmp_path_factory) -> Path:
+    root = synthetic_planner_dataset("planner-ddp", seed=0)
+    path = tmp_path_factory.mktemp("ddp-recipe") / "planner_ddp.yaml"
+    text = {
+        "job": "planner_train",
+        "name": "one",
+        "preset": "cpu",
+        "seed": 0,
+        "runs_dir": str(root / "runs"),
+        "tracking": {"backends": ["csv"]},
+        "dataset": str(root / "data"),
+        "maps_cache": str(root / "maps"),
+        "map_kind": "both",
+        "epochs": 1,
+        # 26 samples: batches of 5 (the last of 6) split 3 + 2 (3 + 3) over two ranks
+        "batch_size": 5,
+        "lr": 3e-4,
+        "threads": 1,
+        "bucket_pool": 2,
+        "prefixes_per_path": 2,
+        "features": {"backbone": "pixels", "cache_dir": str(root / "feat")},
+        "planner": TINY_PLANNER,
+    }
+    path.write_text(yaml.safe_dump(text))
+    return path
+
+
+def test_ddp_pieces_match_one_process_exactly(tmp_path):
+    torchrun(
+        str(ROOT / "tests" / "train" / "ddp_check.py"), str(tmp_path / "out.json"), cwd=tmp_path
+    )
+    result = json.loads((tmp_path / "out.json").read_text())
+    assert result["shards_cover_once"] and result["broadcast"] == 0
+    assert result["batchnorm_max_gap"] < 1e-12  # float64: outputs, gradients, running stats
+    assert result["means_max_gap"] < 1e-12  # uneven shards, two means over different counts
+
+
+def test_two_ranks_train_the_planner_like_one_process(recipe, tmp_path):
+    runs = Path(load_recipe(recipe).runs_dir)
+    assert main(["run", str(recipe)]) == 0
+    (one,) = runs.glob("one-*")
+    done = torchrun("-m", "topovln", "run", str(recipe), "name=two", cwd=tmp_path)
+    (two,) = runs.glob("two-*")  # rank 1 made no run directory of its own
+    printed = [line for line in done.stdout.splitlines() if line.startswith(f"{two}:")]
+    assert len(printed) == 1  # and printed nothing
+
+    a, b = losses(one), losses(two)
+    assert sorted(a) == sorted(b) == list(range(1, 6))  # the same 5 global batches
+    assert abs(a[1] - b[1]) < 1e-5  # the same weights see the same first batch
+    assert max(abs(a[s] - b[s]) for s in a) < LOSS_TOLERANCE
+    summary = json.loads((two / "summary.json").read_text())
+    assert summary["ranks"] == 2 and summary["train_samples"] == 26
+    first = json.loads((one / "summary.json").read_text())
+    assert abs(summary["final_val_loss"] - first["final_val_loss"]) < LOSS_TOLERANCE
+
+    # Rank 0's checkpoint is a plain one-process checkpoint.
+    model, pcfg, _, meta = load_planner(two / "checkpoints" / "last.pt")
+    assert pcfg.variant == "cmtp" and meta["map_kind"] == "both" and not model.training
+    state = read_planner_checkpoint(two / "checkpoints" / "last.pt")
+    assert len(state["torch_rng_ranks"]) == 2 and state["epoch"] == 0
+    reference = read_planner_checkpoint(one / "checkpoints" / "last.pt")["model"]
+    assert state["model"].keys() == reference.keys()
+    weights = [k for k in reference if "running" not in k and "num_batches" not in k]
+    assert max(float((state["model"][k] - reference[k]).abs().max()) for k in weights) < 5e-3
+    # BatchNorm's running statistics saw the global batches: measured 3.0 % apart at most
+    # (one process with reversed rows: 3.3 %; ranks with their own statistics: 19 %).
+    stats = [k for k in reference if "running" in k]
+    assert max(relative(state["model"][k], reference[k]) for k in stats) < 0.1
+
+
+def test_a_one_process_job_refuses_torchrun(monkeypatch, tmp_path):
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    recipe = load_recipe(ROOT / "recipes" / "quickstart.yaml", [f"runs_dir={tmp_path}"])
+    with pytest.raises(TopovlnError, match="job 'quickstart' runs as one process"):
+        run_recipe(recipe)
+    assert not list(tmp_path.iterdir())
+
+
+def test_batches_too_small_for_the_ranks(recipe, monkeypatch):
+    from topovln.jobs.planner import run_planner_train
+
+    monkeypatch.setenv("WORLD_SIZE", "4")
+    small = load_recipe(recipe, ["batch_size=6"])
+    with pytest.raises(ValueError, match="batch_size=6: 4 ranks need >= 2 samples each"):
+        run_planner_train(small, Run.follower(Path("unused")))
+
+
+def test_a_follower_run_writes_nothing(tmp_path):
+    run = Run.follower(tmp_path / "run")
+    run.log_scalars({"loss": 1.0}, step=1)
+    run.log_image("map", np.zeros((4, 4, 3), np.uint8), step=0)
+    run.stage("eval").summary({"sr": 0.5})
+    run.summary({"sr": 0.5})
+    run.close()
+    assert not (tmp_path / "run").exists()
+    assert torch.distributed.is_initialized() is False
