@@ -36,6 +36,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "maps": ("topovln.commands.maps:add", "topological maps of a house: build | stats | show"),
     "data": ("topovln.commands.data:add", "VLN-CE episode datasets: build | stats | show"),
     "navigate": ("topovln.commands.navigate:add", "run and picture one episode of a VLN agent"),
+    "launch": (
+        "topovln.commands.launch:add",
+        "a recipe as a Slurm (or local) submitit job, requeued and resumed on preemption",
+    ),
 }
 
 RECIPES_DIR = Path("recipes")

@@ -1,0 +1,156 @@
+"""`topovln launch`: which earlier attempt a requeued job resumes, a crashed attempt continued,
+and a real submitit job (local executor) preempted after its first epoch and requeued."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from topovln.commands.launch import (
+    RecipeTask,
+    attempts,
+    finished,
+    resume_override,
+    run_attempt,
+)
+from topovln.recipes import load_recipe
+
+TINY_PLANNER = dict(
+    d_model=32,
+    gnn_out_dim=32,
+    gnn_node_dim=32,
+    gnn_hidden=32,
+    gnn_edge_in_dim=8,
+    gnn_edge_dim=16,
+    gnn_global_dim=16,
+    d_ff=64,
+    n_heads=2,
+    lang_layers=1,
+    map_layers=1,
+    cross_layers=1,
+    max_steps=8,
+    n_traj_positions=32,
+)
+
+
+@pytest.fixture(scope="module")
+def recipe(synthetic_planner_dataset, tmp_path_factory) -> Path:
+    root = synthetic_planner_dataset("planner-launch", seed=0)
+    path = tmp_path_factory.mktemp("launch-recipe") / "planner_launch.yaml"
+    text = {
+        "job": "planner_train",
+        "name": "launched",
+        "preset": "cpu",
+        "runs_dir": str(root / "runs"),
+        "tracking": {"backends": ["csv"]},
+        "dataset": str(root / "data"),
+        "maps_cache": str(root / "maps"),
+        "epochs": 2,
+        "batch_size": 8,
+        "threads": 1,
+        "features": {"backbone": "pixels", "cache_dir": str(root / "feat")},
+        "planner": TINY_PLANNER,
+    }
+    path.write_text(yaml.safe_dump(text))
+    return path
+
+
+def make_run(runs: Path, name: str, *files: str) -> Path:
+    run = runs / name
+    for f in files:
+        (run / f).parent.mkdir(parents=True, exist_ok=True)
+        (run / f).write_text("{}")
+    run.mkdir(parents=True, exist_ok=True)
+    return run
+
+
+def test_the_newest_attempt_with_a_checkpoint_is_resumed(tmp_path):
+    runs, name = tmp_path / "runs", "planner_cmtp-j42"
+    assert resume_override("planner_train", runs, name) is None
+    a = make_run(runs, f"{name}-20261217-010000", "checkpoints/last.pt")
+    b = make_run(runs, f"{name}-20261217-020000", "checkpoints/last.pt")
+    make_run(runs, f"{name}-20261217-030000")  # requeued again before its first epoch ended
+    make_run(runs, "planner_cmtp-j421-20261217-040000", "checkpoints/last.pt")  # another job
+    assert [r.name[-6:] for r in attempts(runs, name)] == ["010000", "020000", "030000"]
+    assert resume_override("planner_train", runs, name) == f"resume={b}/checkpoints/last.pt"
+    # DAgger state stays in the first run directory, which every resumed attempt writes.
+    make_run(runs, "dagger-j7-20261217-010000", "checkpoint.pt")
+    make_run(runs, "dagger-j7-20261217-020000", "controller.pt")
+    assert resume_override("controller_dagger", runs, "dagger-j7") == (
+        f"resume={runs}/dagger-j7-20261217-010000"
+    )
+    assert resume_override("vln_eval", runs, name) is None  # no resume: a fresh start
+    assert finished(runs, name) is None
+    (a / "summary.json").write_text('{"sr": 0.5}')
+    assert finished(runs, name) == (a, {"sr": 0.5})
+
+
+def test_a_crashed_attempt_is_continued_then_returned(recipe, monkeypatch):
+    import topovln.train.planner as planner
+
+    real, calls = planner.validate, []
+
+    def crash_in_epoch_1(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("preempted")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(planner, "validate", crash_in_epoch_1)
+    with pytest.raises(RuntimeError, match="preempted"):
+        run_attempt(str(recipe), ["seed=1"], "j1")
+    runs = Path(load_recipe(recipe).runs_dir)
+    (first,) = attempts(runs, "launched-j1")
+    second, summary = run_attempt(str(recipe), ["seed=1"], "j1")
+    assert yaml.safe_load((second / "recipe.yaml").read_text())["resume"] == str(
+        first / "checkpoints" / "last.pt"
+    )
+    assert summary["final_epoch_s"] > 0 and len(calls) == 3  # epoch 1 only, not epoch 0 again
+    again = run_attempt(str(recipe), ["seed=1"], "j1")  # a finished job is not rerun
+    assert again == (second, json.loads((second / "summary.json").read_text()))
+    assert len(calls) == 3 and len(attempts(runs, "launched-j1")) == 2
+
+
+def children(pid: int) -> list[int]:
+    """Processes whose parent is `pid` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_a_preempted_submitit_job_is_requeued_and_resumes(recipe, tmp_path):
+    import submitit
+
+    task = RecipeTask(str(recipe), ["epochs=12", "name=preempted"])
+    assert isinstance(task.checkpoint(), submitit.helpers.DelayedSubmission)
+    executor = submitit.AutoExecutor(folder=tmp_path / "jobs", cluster="local")
+    executor.update_parameters(timeout_min=10, tasks_per_node=1)
+    job = executor.submit(task)
+    runs = Path(load_recipe(recipe).runs_dir)
+    deadline = time.time() + 120
+    while not list(runs.glob(f"preempted-j{job.job_id}-*/checkpoints/last.pt")):
+        assert time.time() < deadline and job.state in ("RUNNING", "PENDING"), job.stderr()
+        time.sleep(0.05)
+    for pid in children(int(job.job_id)):  # the tasks under submitit's local controller
+        os.kill(pid, signal.SIGUSR2)  # what Slurm sends before a preemption or the time limit
+    result = job.result()
+    first, second = attempts(runs, f"preempted-j{job.job_id}")
+    assert result["run_dir"] == str(second)
+    assert yaml.safe_load((second / "recipe.yaml").read_text())["resume"] == str(
+        first / "checkpoints" / "last.pt"
+    )
+    state = json.loads((second / "summary.json").read_text())
+    assert state["chosen_epoch"] == 11 and "Caught signal SIGUSR2" in job.stderr()
