@@ -19,6 +19,7 @@ from topovln.commands.launch import (
     resume_override,
     run_attempt,
 )
+from topovln.errors import TopovlnError
 from topovln.recipes import load_recipe
 
 TINY_PLANNER = dict(
@@ -154,3 +155,47 @@ def test_a_preempted_submitit_job_is_requeued_and_resumes(recipe, tmp_path):
     )
     state = json.loads((second / "summary.json").read_text())
     assert state["chosen_epoch"] == 11 and "Caught signal SIGUSR2" in job.stderr()
+
+
+def test_the_slurm_job_asks_one_task_per_gpu_and_the_preemption_signal(tmp_path, monkeypatch):
+    import argparse
+
+    from topovln.commands.launch import add, executor
+
+    parser = argparse.ArgumentParser()
+    add(parser)
+    argv = ["slurm", "recipes/planner_cmtp.yaml", "--nodes", "2", "--gpus-per-node", "4"]
+    argv += ["--partition", "gpu", "--time", "720", "--slurm", "constraint=a100"]
+    args = parser.parse_args([*argv, "--folder", str(tmp_path / "jobs")])
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(TopovlnError, match='topovln launch slurm: Could not detect "srun"'):
+        executor(args, distributed=True)
+    (tmp_path / "srun").write_text("#!/bin/sh\nexit 1\n")
+    (tmp_path / "srun").chmod(0o755)  # submitit only looks for srun before it submits
+    script = executor(args, distributed=True)._executor._make_submission_file_text("CMD", "x")
+    for line in ("nodes=2", "ntasks-per-node=4", "gpus-per-node=4", "partition=gpu"):
+        assert f"#SBATCH --{line}\n" in script
+    assert "#SBATCH --signal=USR2@120\n" in script and "#SBATCH --constraint=a100\n" in script
+    with pytest.raises(TopovlnError, match="runs as one process; use --nodes 1"):
+        executor(args, distributed=False)
+
+
+def test_launch_errors_are_one_line(capsys):
+    from topovln.cli import main
+
+    argv = ["launch", "local", "recipes/quickstart.yaml", "--tasks-per-node", "2"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "topovln: error: recipes/quickstart.yaml: its job runs as one process; "
+        "use --nodes 1 and --tasks-per-node 1"
+    ]
+    assert main(["launch", "local", "recipes/quickstart.yaml", "nope=1"]) == 2
+    assert "nope" in capsys.readouterr().err
+
+
+def test_the_ray_cluster_template_is_valid_bash():
+    import subprocess
+
+    template = Path(__file__).resolve().parents[1] / "scripts" / "slurm" / "ray_cpu_nodes.sbatch"
+    assert subprocess.run(["bash", "-n", str(template)]).returncode == 0

@@ -104,11 +104,16 @@ class RecipeTask:
         return submitit.helpers.DelayedSubmission(RecipeTask(self.recipe, self.overrides))
 
 
-def executor(args: argparse.Namespace) -> Any:
-    """The submitit executor for the command's options."""
+def executor(args: argparse.Namespace, distributed: bool) -> Any:
+    """The submitit executor for the command's options; a job that is not `distributed` (see
+    `register_job`) gets one task on one node."""
     import submitit
 
-    tasks = args.tasks_per_node or max(args.gpus_per_node, 1)
+    tasks = args.tasks_per_node or (max(args.gpus_per_node, 1) if distributed else 1)
+    if not distributed and (tasks > 1 or args.nodes > 1):
+        raise TopovlnError(
+            f"{args.recipe}: its job runs as one process; use --nodes 1 and --tasks-per-node 1"
+        )
     params: dict[str, Any] = dict(
         nodes=args.nodes,
         tasks_per_node=tasks,
@@ -129,7 +134,10 @@ def executor(args: argparse.Namespace) -> Any:
             params["slurm_additional_parameters"] = extra
     elif args.nodes != 1:
         raise TopovlnError(f"--nodes {args.nodes}: the local cluster has one node")
-    ex = submitit.AutoExecutor(folder=args.folder, cluster=args.cluster)
+    try:
+        ex = submitit.AutoExecutor(folder=args.folder, cluster=args.cluster)
+    except RuntimeError as e:  # no srun on this machine
+        raise TopovlnError(f"topovln launch {args.cluster}: {e}") from None
     ex.update_parameters(**params)
     return ex
 
@@ -171,10 +179,11 @@ def add(parser: argparse.ArgumentParser) -> None:
 
 
 def _launch(args: argparse.Namespace) -> None:
-    from topovln.recipes import load_recipe
+    from topovln.recipes import get_job, load_recipe
 
-    load_recipe(args.recipe, args.overrides)  # a bad recipe fails here, not on the cluster
-    job = executor(args).submit(RecipeTask(args.recipe, args.overrides))
+    recipe = load_recipe(args.recipe, args.overrides)  # a bad recipe fails here, not there
+    ex = executor(args, get_job(recipe.job).distributed)
+    job = ex.submit(RecipeTask(args.recipe, args.overrides))
     print(f"submitted job {job.job_id}: logs in {Path(args.folder).resolve()}")
     if args.wait:
         result = job.results()[0]
