@@ -1,7 +1,7 @@
 """Planner training under `torchrun --nproc_per_node 2` (gloo, CPU) against one process: the
 data-parallel pieces exactly (float64, tests/train/ddp_check.py), one epoch of the tiny planner
 through `topovln run` (per-step losses, validation, rank 0's checkpoint loaded in one process),
-and the one-line errors of a distributed launch."""
+resuming a checkpoint on two ranks (slow), and the one-line errors of a distributed launch."""
 
 from __future__ import annotations
 
@@ -166,3 +166,23 @@ def test_a_follower_run_writes_nothing(tmp_path):
     run.close()
     assert not (tmp_path / "run").exists()
     assert torch.distributed.is_initialized() is False
+
+
+@pytest.mark.slow  # about 50 s on 2 cores; the default run loads rank 0's checkpoint above
+def test_two_ranks_resume_a_checkpoint(recipe, tmp_path):
+    runs = Path(load_recipe(recipe).runs_dir)
+    assert main(["run", str(recipe), "name=first", "planner.dropout=0.1"]) == 0
+    (first,) = runs.glob("first-*")
+    resume = f"resume={first}/checkpoints/last.pt"
+    args = ["run", str(recipe), "name=resumed", "planner.dropout=0.1", "epochs=2", resume]
+    torchrun("-m", "topovln", *args, cwd=tmp_path)
+    (resumed,) = runs.glob("resumed-*")
+    state = read_planner_checkpoint(resumed / "checkpoints" / "last.pt")
+    assert state["epoch"] == 1 and len(state["history"]) == 2
+    assert (
+        state["history"][0] == read_planner_checkpoint(first / "checkpoints/last.pt")["history"][0]
+    )
+    assert sorted(losses(resumed)) == list(range(6, 11))  # epoch 1's five steps only
+    # Each rank's dropout stream is saved, and differs between the ranks.
+    one, two = state["torch_rng_ranks"]
+    assert not torch.equal(one, two) and torch.equal(one, state["torch_rng"])
