@@ -71,6 +71,62 @@ def planner_train_config() -> Callable[..., Any]:
     return make
 
 
+@pytest.fixture(scope="session")
+def torchrun() -> Callable[..., Any]:
+    """run(*args, cwd): `python -m torch.distributed.run --standalone --nproc_per_node 2 ARGS`
+    with one thread a rank and this checkout importable; fails the test when it fails."""
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]),
+    }
+    launcher = [sys.executable, "-m", "torch.distributed.run", "--standalone"]
+
+    def run(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+        cmd = [*launcher, "--nproc_per_node", "2", *args]
+        done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+        return done
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def planner_recipe(synthetic_planner_dataset, tmp_path_factory) -> Callable[..., Path]:
+    """make(name, **keys): a planner_train recipe file (csv tracking, one thread, pixel
+    features, the tiny planner) over a new synthetic dataset folder, whose runs/ holds its runs;
+    `keys` add or replace top-level recipe keys."""
+    import yaml
+
+    from topovln.train.planner_synthetic import TINY_PLANNER
+
+    def make(name: str, **keys: Any) -> Path:
+        root = synthetic_planner_dataset(f"planner-{name}", seed=0)
+        text = {
+            "job": "planner_train",
+            "name": name,
+            "preset": "cpu",
+            "runs_dir": str(root / "runs"),
+            "tracking": {"backends": ["csv"]},
+            "dataset": str(root / "data"),
+            "maps_cache": str(root / "maps"),
+            "threads": 1,
+            "features": {"backbone": "pixels", "cache_dir": str(root / "feat")},
+            "planner": TINY_PLANNER,
+            **keys,
+        }
+        path = root / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(text))
+        return path
+
+    return make
+
+
 def tiny_config(maps_cache: str | Path) -> DatasetConfig:
     return DatasetConfig(
         train_houses=1,

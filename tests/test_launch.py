@@ -22,44 +22,10 @@ from topovln.commands.launch import (
 from topovln.errors import TopovlnError
 from topovln.recipes import load_recipe
 
-TINY_PLANNER = dict(
-    d_model=32,
-    gnn_out_dim=32,
-    gnn_node_dim=32,
-    gnn_hidden=32,
-    gnn_edge_in_dim=8,
-    gnn_edge_dim=16,
-    gnn_global_dim=16,
-    d_ff=64,
-    n_heads=2,
-    lang_layers=1,
-    map_layers=1,
-    cross_layers=1,
-    max_steps=8,
-    n_traj_positions=32,
-)
-
 
 @pytest.fixture(scope="module")
-def recipe(synthetic_planner_dataset, tmp_path_factory) -> Path:
-    root = synthetic_planner_dataset("planner-launch", seed=0)
-    path = tmp_path_factory.mktemp("launch-recipe") / "planner_launch.yaml"
-    text = {
-        "job": "planner_train",
-        "name": "launched",
-        "preset": "cpu",
-        "runs_dir": str(root / "runs"),
-        "tracking": {"backends": ["csv"]},
-        "dataset": str(root / "data"),
-        "maps_cache": str(root / "maps"),
-        "epochs": 2,
-        "batch_size": 8,
-        "threads": 1,
-        "features": {"backbone": "pixels", "cache_dir": str(root / "feat")},
-        "planner": TINY_PLANNER,
-    }
-    path.write_text(yaml.safe_dump(text))
-    return path
+def recipe(planner_recipe) -> Path:
+    return planner_recipe("launched", epochs=2, batch_size=8)
 
 
 def make_run(runs: Path, name: str, *files: str) -> Path:

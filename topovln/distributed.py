@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
+from datetime import timedelta
 from typing import Any, TypeVar
 
 import numpy as np
@@ -41,8 +42,10 @@ __all__ = [
     "is_main",
     "local_rank",
     "main_first",
+    "own",
     "process_group",
     "rank",
+    "rank_seed",
     "shard",
     "sync_batchnorm",
     "world_size",
@@ -86,6 +89,12 @@ def active() -> bool:
     return dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1
 
 
+def timeout_minutes() -> int:
+    """How long a rank waits in a collective: TOPOVLN_DIST_TIMEOUT_MIN, 180 by default (the
+    ranks > 0 of a DAgger run wait while rank 0 collects and evaluates)."""
+    return _env_int("TOPOVLN_DIST_TIMEOUT_MIN", 180)
+
+
 @contextmanager
 def process_group() -> Iterator[None]:
     """Join the job's process group for the duration of the block when torchrun started more
@@ -98,7 +107,7 @@ def process_group() -> Iterator[None]:
     if torch.cuda.is_available():
         torch.cuda.set_device(local_rank() % torch.cuda.device_count())
         backend = "cpu:gloo,cuda:nccl"
-    dist.init_process_group(backend)
+    dist.init_process_group(backend, timeout=timedelta(minutes=timeout_minutes()))
     try:
         yield
     finally:
@@ -141,6 +150,23 @@ def gather(value: T) -> list[T]:
     return out
 
 
+def own(per_rank: list[T] | None, single: T) -> T | None:
+    """This rank's entry of a per-rank list that `gather` collected for a checkpoint, when as
+    many ranks saved it as run now; otherwise `single` (what one process saves) on rank 0 and
+    None on the others, which keep their own fresh state."""
+    if per_rank is not None and len(per_rank) == world_size():
+        return per_rank[rank()]
+    return single if is_main() else None
+
+
+def rank_seed(seed: int) -> int:
+    """A seed of this rank's own random streams (dropout, augmentation) from the run's `seed`:
+    `seed` itself on rank 0, distinct values on the others."""
+    if is_main():
+        return seed
+    return int(np.random.SeedSequence([seed, rank()]).generate_state(1)[0])
+
+
 def all_sum(tensor: torch.Tensor, group: Any = None) -> torch.Tensor:
     """The sum of `tensor` over the ranks (of `group`; default all), a new tensor (`tensor`
     itself for one process). Not differentiable: for counts and logged values."""
@@ -181,7 +207,8 @@ def sync_batchnorm(model: nn.Module, device: torch.device) -> nn.Module:
 
 
 def _swap_batchnorm(module: nn.Module, group: Any) -> nn.Module:
-    if isinstance(module, nn.BatchNorm1d) and not isinstance(module, CPUSyncBatchNorm):
+    plain = (nn.BatchNorm1d, nn.BatchNorm2d, nn.BatchNorm3d)
+    if isinstance(module, plain) and not isinstance(module, CPUSyncBatchNorm):
         new = CPUSyncBatchNorm(
             module.num_features,
             module.eps,
@@ -206,33 +233,38 @@ def _summed(tensor: torch.Tensor, group: Any) -> torch.Tensor:
     return funcol.wait_tensor(funcol.all_reduce(tensor, "sum", group))
 
 
-class CPUSyncBatchNorm(nn.BatchNorm1d):
-    """BatchNorm1d over rows [M, C] whose training statistics are those of every rank's rows
-    together (torch's SyncBatchNorm, for CPU tensors). Mean and variance are reduced in two
-    passes with torch's differentiable all-reduce (functional collectives), so gradients flow
-    through the statistics as in one process on the concatenated rows; evaluation uses the
-    running statistics."""
+class CPUSyncBatchNorm(nn.modules.batchnorm._BatchNorm):
+    """BatchNorm (1d, 2d or 3d: input [N, C, *]) whose training statistics are those of every
+    rank's batch together (torch's SyncBatchNorm, for CPU tensors). Mean and variance are
+    reduced in two passes with torch's differentiable all-reduce (functional collectives), so
+    gradients flow through the statistics as in one process on the concatenated batch;
+    evaluation uses the running statistics."""
 
     def __init__(self, *args: Any, group: Any = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.group = group
 
+    def _check_input_dim(self, x: torch.Tensor) -> None:
+        if x.dim() < 2:
+            raise ValueError(f"CPUSyncBatchNorm: expected [N, C, *], got {list(x.shape)}")
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not self.training:
             return super().forward(x)
-        if x.dim() != 2:
-            raise ValueError(f"CPUSyncBatchNorm: expected rows [M, C], got {list(x.shape)}")
+        self._check_input_dim(x)
         group = dist.group.WORLD if self.group is None else self.group
-        count = all_sum(x.new_tensor(float(x.shape[0])), group)
+        dims = [0, *range(2, x.dim())]  # all but the channels
+        shape = [1, -1] + [1] * (x.dim() - 2)
+        count = all_sum(x.new_tensor(float(x.numel() // x.shape[1])), group)
         if count < 2:
-            raise ValueError(f"CPUSyncBatchNorm: {int(count)} row(s) over all ranks; need >= 2")
-        mean = _summed(x.sum(0), group) / count
-        centred = x - mean
-        var = _summed((centred * centred).sum(0), group) / count
+            raise ValueError(f"CPUSyncBatchNorm: {int(count)} value(s) per channel over all ranks")
+        mean = _summed(x.sum(dims), group) / count
+        centred = x - mean.view(shape)
+        var = _summed((centred * centred).sum(dims), group) / count
         if self.track_running_stats:
             self._track(mean.detach(), var.detach() * (count / (count - 1)))
-        out = centred * torch.rsqrt(var + self.eps)
-        return out * self.weight + self.bias if self.affine else out
+        out = centred * torch.rsqrt(var + self.eps).view(shape)
+        return out * self.weight.view(shape) + self.bias.view(shape) if self.affine else out
 
     @torch.no_grad()
     def _track(self, mean: torch.Tensor, unbiased_var: torch.Tensor) -> None:

@@ -25,12 +25,11 @@ def gap(a: torch.Tensor, b: torch.Tensor) -> float:
     return float((a - b).detach().abs().max())
 
 
-def batchnorm_gap(x: torch.Tensor, target: torch.Tensor) -> float:
-    """Linear -> BatchNorm1d -> Linear on a sharded batch vs the whole batch: outputs, input
+def batchnorm_gap(model: nn.Module, x: torch.Tensor, target: torch.Tensor) -> float:
+    """`model` (its BatchNorm at index 1) on a sharded batch vs the whole batch: outputs, input
     gradients (a rank's loss is the world size times its share), averaged parameter gradients
     and running statistics after two passes."""
-    torch.manual_seed(0)
-    model = nn.Sequential(nn.Linear(4, 6), nn.BatchNorm1d(6), nn.Linear(6, 1)).double()
+    model = model.double()
     ref = copy.deepcopy(model)
     net = distributed.data_parallel(distributed.sync_batchnorm(model, CPU), CPU)
     assert isinstance(model[1], distributed.CPUSyncBatchNorm)
@@ -81,6 +80,7 @@ def means_gap(x: torch.Tensor) -> float:
 
 
 def main(out: str) -> None:
+    torch.manual_seed(0)
     x = torch.from_numpy(np.random.default_rng(0).normal(size=(10, 4)))
     target = torch.from_numpy(np.random.default_rng(1).normal(size=(10, 1)))
     with distributed.process_group():
@@ -89,7 +89,21 @@ def main(out: str) -> None:
         result = {
             "shards_cover_once": rows == list(range(7)),
             "broadcast": distributed.broadcast(distributed.rank()),
-            "batchnorm_max_gap": batchnorm_gap(x, target),
+            "batchnorm_max_gap": max(
+                batchnorm_gap(
+                    nn.Sequential(nn.Linear(4, 6), nn.BatchNorm1d(6), nn.Linear(6, 1)), x, target
+                ),
+                batchnorm_gap(
+                    nn.Sequential(
+                        nn.Conv2d(2, 3, 3, padding=1),
+                        nn.BatchNorm2d(3),
+                        nn.Flatten(),
+                        nn.Linear(12, 1),
+                    ),
+                    x.reshape(10, 2, 2, 1).repeat(1, 1, 1, 2),
+                    target,
+                ),
+            ),
             "means_max_gap": means_gap(x),
         }
         if distributed.is_main():

@@ -6,21 +6,18 @@ resuming a checkpoint on two ranks (slow), and the one-line errors of a distribu
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-import yaml
 
 from topovln.cli import main
 from topovln.errors import TopovlnError
 from topovln.modules.planner.checkpoint import load_planner, read_planner_checkpoint
 from topovln.recipes import load_recipe
 from topovln.tracking import Run, run_recipe
+from topovln.train.planner_synthetic import TINY_PLANNER
 
 ROOT = Path(__file__).resolve().parents[2]
 # Measured here (2 CPU cores): the largest per-step gap of two ranks vs one process was 1.1e-3;
@@ -28,36 +25,6 @@ ROOT = Path(__file__).resolve().parents[2]
 # skip the gradient all-reduce drift 2e-2 to 1.2e-1 (the float32 planner amplifies summation
 # order, so its curve cannot match more closely than the order of its sums allows).
 LOSS_TOLERANCE = 5e-3
-TINY_PLANNER = dict(
-    d_model=32,
-    gnn_out_dim=32,
-    gnn_node_dim=32,
-    gnn_hidden=32,
-    gnn_edge_in_dim=8,
-    gnn_edge_dim=16,
-    gnn_global_dim=16,
-    d_ff=64,
-    n_heads=2,
-    lang_layers=1,
-    map_layers=1,
-    cross_layers=1,
-    max_steps=8,
-    n_traj_positions=32,
-    dropout=0.0,  # dropout masks are drawn per rank: no step-by-step comparison with them
-)
-
-
-def torchrun(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    """`python -m torch.distributed.run --standalone --nproc_per_node 2 ARGS`, one thread a rank."""
-    env = {
-        **os.environ,
-        "OMP_NUM_THREADS": "1",
-        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-    }
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
-    done = subprocess.run([*cmd, *args], cwd=cwd, env=env, capture_output=True, text=True)
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    return done
 
 
 def relative(a: torch.Tensor, b: torch.Tensor) -> float:
@@ -70,34 +37,23 @@ def losses(run_dir: Path) -> dict[int, float]:
 
 
 @pytest.fixture(scope="module")
-def recipe(synthetic_planner_dataset, tmp_path_factory) -> Path:
-    root = synthetic_planner_dataset("planner-ddp", seed=0)
-    path = tmp_path_factory.mktemp("ddp-recipe") / "planner_ddp.yaml"
-    text = {
-        "job": "planner_train",
-        "name": "one",
-        "preset": "cpu",
-        "seed": 0,
-        "runs_dir": str(root / "runs"),
-        "tracking": {"backends": ["csv"]},
-        "dataset": str(root / "data"),
-        "maps_cache": str(root / "maps"),
-        "map_kind": "both",
-        "epochs": 1,
+def recipe(planner_recipe) -> Path:
+    return planner_recipe(
+        "one",
+        seed=0,
+        map_kind="both",
+        epochs=1,
         # 26 samples: batches of 5 (the last of 6) split 3 + 2 (3 + 3) over two ranks
-        "batch_size": 5,
-        "lr": 3e-4,
-        "threads": 1,
-        "bucket_pool": 2,
-        "prefixes_per_path": 2,
-        "features": {"backbone": "pixels", "cache_dir": str(root / "feat")},
-        "planner": TINY_PLANNER,
-    }
-    path.write_text(yaml.safe_dump(text))
-    return path
+        batch_size=5,
+        lr=3e-4,
+        bucket_pool=2,
+        prefixes_per_path=2,
+        # dropout masks are drawn per rank: no step-by-step comparison with them
+        planner={**TINY_PLANNER, "dropout": 0.0},
+    )
 
 
-def test_ddp_pieces_match_one_process_exactly(tmp_path):
+def test_ddp_pieces_match_one_process_exactly(torchrun, tmp_path):
     torchrun(
         str(ROOT / "tests" / "train" / "ddp_check.py"), str(tmp_path / "out.json"), cwd=tmp_path
     )
@@ -107,7 +63,7 @@ def test_ddp_pieces_match_one_process_exactly(tmp_path):
     assert result["means_max_gap"] < 1e-12  # uneven shards, two means over different counts
 
 
-def test_two_ranks_train_the_planner_like_one_process(recipe, tmp_path):
+def test_two_ranks_train_the_planner_like_one_process(recipe, torchrun, tmp_path):
     runs = Path(load_recipe(recipe).runs_dir)
     assert main(["run", str(recipe)]) == 0
     (one,) = runs.glob("one-*")
@@ -169,7 +125,7 @@ def test_a_follower_run_writes_nothing(tmp_path):
 
 
 @pytest.mark.slow  # about 50 s on 2 cores; the default run loads rank 0's checkpoint above
-def test_two_ranks_resume_a_checkpoint(recipe, tmp_path):
+def test_two_ranks_resume_a_checkpoint(recipe, torchrun, tmp_path):
     runs = Path(load_recipe(recipe).runs_dir)
     assert main(["run", str(recipe), "name=first", "planner.dropout=0.1"]) == 0
     (first,) = runs.glob("first-*")

@@ -12,35 +12,16 @@ import torch
 from topovln import keys
 from topovln.jobs.planner import open_dataset
 from topovln.modules.features import build_extractor
-from topovln.modules.planner import PLAN_START, PLAN_TARGET, PlannerConfig
+from topovln.modules.planner import PLAN_START, PLAN_TARGET
 from topovln.modules.planner.checkpoint import load_planner, read_planner_checkpoint
 from topovln.train.planner import PlannerTrainConfig, plan_outcomes, train_planner, warmup_linear
 from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
+from topovln.train.planner_synthetic import tiny_planner
 
 
 @pytest.fixture(scope="module")
 def dataset(synthetic_planner_dataset):
     return synthetic_planner_dataset("planner-data", seed=0)
-
-
-def tiny_planner(**overrides) -> PlannerConfig:
-    base = dict(
-        d_model=32,
-        gnn_out_dim=32,
-        gnn_node_dim=32,
-        gnn_hidden=32,
-        gnn_edge_in_dim=8,
-        gnn_edge_dim=16,
-        gnn_global_dim=16,
-        d_ff=64,
-        n_heads=2,
-        lang_layers=1,
-        map_layers=1,
-        cross_layers=1,
-        max_steps=8,
-        n_traj_positions=32,
-    )
-    return PlannerConfig.preset("cpu", **{**base, **overrides})
 
 
 @pytest.fixture

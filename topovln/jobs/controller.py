@@ -7,6 +7,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from topovln.distributed import main_first
 from topovln.envs.plan_follow import TASKS
 from topovln.evaluate.controller import ControllerEvalConfig, evaluate_controller
 from topovln.jobs.dagger import DaggerJobOptions, run_dagger_job
@@ -23,13 +24,14 @@ class ControllerDaggerJob(DaggerConfig, DaggerJobOptions):
     """A DAgger run of the controller: the trainer's config, and where to resume from."""
 
 
-@register_job("controller_dagger", config=ControllerDaggerJob)
+@register_job("controller_dagger", config=ControllerDaggerJob, distributed=True)
 def run_controller_dagger(recipe: Recipe[ControllerDaggerJob], run: Run) -> dict[str, Any]:
     cfg = recipe.config
     start = time.perf_counter()
     store = cfg.env.map_store()
-    for seed in progress(sorted(set(cfg.train_scenes) | set(cfg.eval_scenes)), desc="maps"):
-        store.get(generate_house(seed), scene_id(seed), cfg.env.maps_seed)
+    with main_first():  # under torchrun rank 0 builds the maps, the others read them
+        for seed in progress(sorted(set(cfg.train_scenes) | set(cfg.eval_scenes)), desc="maps"):
+            store.get(generate_house(seed), scene_id(seed), cfg.env.maps_seed)
     maps_s = time.perf_counter() - start
 
     def on_iteration(record: dict[str, float], history: list[dict[str, float]]) -> None:

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from topovln.distributed import is_main
 from topovln.io import atomic_path
 from topovln.tracking import Run
 from topovln.train.checkpoint import CHECKPOINT
@@ -38,6 +39,8 @@ def run_dagger_job(
     if options.resume and not (state_dir / CHECKPOINT).exists():
         raise FileNotFoundError(f"resume: {state_dir / CHECKPOINT} does not exist")
     result = run_dagger(task, state_dir, seed, on_iteration)
+    if not is_main():
+        return result, state_dir  # under torchrun, rank 0 writes the files
     if state_dir != run.dir:
         shutil.copyfile(result.model_path, run.dir / task.model_file)
     if options.export:

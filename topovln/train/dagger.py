@@ -16,6 +16,13 @@ Iteration ``i`` (0 = the offline stage):
    (``DaggerTask.loss``).
 4. The task's evaluation (``DaggerTask.evaluate``), then a checkpoint.
 
+Under ``torchrun --nproc_per_node N`` (topovln.distributed) rank 0 alone collects, holds the
+buffer, evaluates and writes the checkpoints; training is data-parallel: for every step rank 0
+samples the batch of ``batch_size`` from the buffer and broadcasts it, each rank trains on every
+N-th sample of it (DistributedDataParallel; BatchNorm statistics synchronised over the ranks),
+so a step's gradient is that of the whole batch, as in one process. Augmentation draws differ per
+rank. The other ranks wait for rank 0 while it collects and evaluates.
+
 Resuming (same ``state_dir``) restarts at the iteration after the last checkpoint with the model,
 optimiser, RNG states and the buffer as they were then. The reservoir's draws are seeded per
 (run seed, iteration), so the resumed iteration writes the slots the killed one wrote, with the
@@ -45,6 +52,7 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.data import ReplayBuffer
 
+from topovln import distributed
 from topovln.devices import check_device, make_deterministic, resolve_device
 from topovln.errors import require_at_least
 from topovln.train.checkpoint import BUFFER, load_checkpoint, save_checkpoint
@@ -195,19 +203,35 @@ def run_dagger(
     """Run (or resume, from ``state_dir/checkpoint.pt``) the offline stage and the DAgger
     iterations of ``task``; ``on_iteration(record, history)`` is called after each checkpoint."""
     config = task.schedule
+    world, main = distributed.world_size(), distributed.is_main()
+    if config.batch_size % world:
+        raise ValueError(
+            f"{type(config).__name__}.batch_size={config.batch_size}: {world} ranks need a "
+            f"multiple of {world} (equal shares of every batch)"
+        )
     state_dir = Path(state_dir)
     state_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.torch_threads)
     model = task.make_model()  # what collects and is evaluated (CPU)
     device = resolve_device(config.device)
     make_deterministic(device)
-    learner = model if device.type == "cpu" else copy.deepcopy(model).to(device)
+    # Collector workers get `model`: under torchrun the learner (with synchronised BatchNorm,
+    # which holds a process group) is a copy.
+    alone = device.type == "cpu" and world == 1
+    learner = model if alone else copy.deepcopy(model).to(device)
+    learner = distributed.sync_batchnorm(learner, device)
     loss_fn = task.make_loss(learner)
     generator = getattr(loss_fn, "generator", None)
+    if distributed.rank():  # augmentation and dropout draws of their own on ranks > 0
+        if generator is not None:
+            generator.manual_seed(distributed.rank_seed(generator.initial_seed()))
+        torch.manual_seed(distributed.rank_seed(torch.initial_seed()))
     optimiser = torch.optim.AdamW(
         learner.parameters(), lr=config.lr, weight_decay=config.weight_decay
     )
-    buffer = make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size)
+    buffer = (
+        make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size) if main else None
+    )
     history: list[dict[str, float]] = []
     start, frames_total, offered = 0, 0, 0
     model_path = state_dir / task.model_file
@@ -217,9 +241,15 @@ def run_dagger(
         model.load_state_dict(state["model"])
         learner.load_state_dict(state["model"])
         optimiser.load_state_dict(state["optimizer"])
-        if generator is not None and state.get("loss_rng") is not None:
-            generator.set_state(state["loss_rng"])
-        torch.set_rng_state(state["torch_rng"])
+        single = {"loss_rng": state.get("loss_rng"), "torch_rng": state["torch_rng"]}
+        rngs = distributed.own(state.get("rng_ranks"), single)
+        if rngs is not None:  # None: a rank the checkpoint did not run, starting afresh
+            if generator is not None and rngs["loss_rng"] is not None:
+                generator.set_state(rngs["loss_rng"])
+            torch.set_rng_state(rngs["torch_rng"])
+        start, frames_total, history = state["iteration"], state["frames"], state["history"]
+        offered = state.get("offered", state["buffer_len"])
+    if buffer is not None and state is not None:
         buffer.loads(state_dir / BUFFER)
         if len(buffer) != state["buffer_len"]:
             # Killed between the buffer's metadata and the checkpoint: the samples are valid
@@ -230,19 +260,23 @@ def run_dagger(
                 len(buffer),
                 state["buffer_len"],
             )
-        start, frames_total, history = state["iteration"], state["frames"], state["history"]
-        offered = state.get("offered", state["buffer_len"])
         log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
     if start > config.iterations:
-        return TrainResult(history, model_path, len(buffer))
+        return TrainResult(history, model_path, len(buffer) if buffer is not None else 0)
 
     # Seeds of the envs and of the DAgger draws, per (run seed, first iteration, worker).
     seeds = np.random.SeedSequence([seed, start]).generate_state(task.workers() + 1)
     model.eval()  # batch norm and dropout off whenever the policy acts
-    collector = task.open_collection(model, [int(s) for s in seeds])
+    collector = task.open_collection(model, [int(s) for s in seeds]) if main else None
+    net = distributed.data_parallel(loss_fn, device)
     try:
-        batches = iter(collector)
+        batches = iter(collector) if collector is not None else None
         for iteration in range(start, config.iterations + 1):
+            epochs = config.offline_epochs if iteration == 0 else config.epochs
+            if not main:  # train on rank 0's batches; it collects, evaluates and saves
+                train_epochs(learner, net, optimiser, None, epochs)
+                distributed.gather(_rng_states(generator))
+                continue
             record: dict[str, float] = {"iteration": iteration, "beta": config.beta(iteration)}
             task.start_iteration(iteration, config.beta(iteration))
 
@@ -279,9 +313,8 @@ def run_dagger(
                 record.update(task.score(model, torch.cat(fresh)[: config.fresh_samples]))
 
             # Train on the whole aggregated buffer.
-            epochs = config.offline_epochs if iteration == 0 else config.epochs
             t0 = time.perf_counter()
-            record.update(train_epochs(learner, loss_fn, optimiser, buffer, epochs))
+            record.update(train_epochs(learner, net, optimiser, buffer, epochs))
             if learner is not model:
                 model.load_state_dict(learner.state_dict())
             record.update(train_s=time.perf_counter() - t0)
@@ -293,9 +326,11 @@ def run_dagger(
 
             history.append(record)
             task.export(model, model_path)
+            ranks = distributed.gather(_rng_states(generator))
             save_checkpoint(
                 state_dir,
                 {
+                    **({"rng_ranks": ranks} if world > 1 else {}),
                     "iteration": iteration + 1,
                     "frames": frames_total,
                     "history": history,
@@ -314,9 +349,17 @@ def run_dagger(
             if on_iteration is not None:
                 on_iteration(record, history)
     finally:
-        collector.shutdown()
+        if collector is not None:
+            collector.shutdown()
         task.close()
-    return TrainResult(history, model_path, len(buffer))
+    history, buffer_len = distributed.broadcast((history, len(buffer) if main else 0))
+    return TrainResult(history, model_path, buffer_len)
+
+
+def _rng_states(generator: torch.Generator | None) -> dict[str, torch.Tensor | None]:
+    """This rank's random states, saved per rank under torchrun."""
+    loss_rng = generator.get_state() if generator is not None else None
+    return {"loss_rng": loss_rng, "torch_rng": torch.get_rng_state()}
 
 
 def buffer_shares(buffer: ReplayBuffer, last: int) -> dict[str, float]:
@@ -330,25 +373,36 @@ def train_epochs(
     learner: nn.Module,
     loss_fn: nn.Module,
     optimiser: torch.optim.Optimizer,
-    buffer: ReplayBuffer,
+    buffer: ReplayBuffer | None,
     epochs: int,
 ) -> dict[str, float]:
-    """``epochs`` passes over the buffer; mean losses and metrics, and samples/s."""
+    """``epochs`` passes over the buffer; mean losses and metrics, and samples/s. Under
+    torchrun, rank 0 holds the buffer (the others pass None) and broadcasts each batch; every
+    rank trains on its share and the metrics are averaged over the ranks."""
     learner.train()
     device = next(learner.parameters()).device
-    steps = epochs * (len(buffer) // buffer.batch_size)
+    steps = epochs * (len(buffer) // buffer.batch_size) if buffer is not None else 0
+    steps = distributed.broadcast(steps)
+    world = distributed.world_size()
     sums: dict[str, float] = {}
-    t0 = time.perf_counter()
+    samples, t0 = 0, time.perf_counter()
     for _ in range(steps):
-        out = loss_fn(buffer.sample().to(device))
+        batch = distributed.broadcast(buffer.sample() if buffer is not None else None)
+        samples += len(batch)
+        if world > 1:
+            batch = batch[torch.from_numpy(distributed.shard(len(batch)))]
+        out = loss_fn(batch.to(device))
         optimiser.zero_grad(set_to_none=True)
         out["loss"].backward()
         optimiser.step()
-        for key, value in out.items():
-            sums[key] = sums.get(key, 0.0) + float(value.detach())
+        values = [float(v.detach()) for v in out.values()]
+        if world > 1:  # the means over the whole batch (equal shares)
+            values = (distributed.all_sum(torch.tensor(values)) / world).tolist()
+        for key, value in zip(out.keys(), values, strict=True):
+            sums[key] = sums.get(key, 0.0) + value
     learner.eval()
     elapsed = time.perf_counter() - t0
     metrics = {f"train_{k}": v / max(steps, 1) for k, v in sums.items()}
     metrics["train_steps"] = steps
-    metrics["train_samples_per_s"] = steps * buffer.batch_size / max(elapsed, 1e-9)
+    metrics["train_samples_per_s"] = samples / max(elapsed, 1e-9)
     return metrics

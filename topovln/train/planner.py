@@ -326,11 +326,6 @@ def global_means(loss: Means, accuracy: Means) -> tuple[torch.Tensor, float, flo
     return mine * distributed.world_size(), float(values[0]), float(values[1])
 
 
-def rank_seed(seed: int, rank: int) -> int:
-    """The torch seed of rank `rank` > 0 (dropout), distinct per rank."""
-    return int(np.random.SeedSequence([seed, rank]).generate_state(1)[0])
-
-
 # --- the loop --------------------------------------------------------------------------------
 
 
@@ -377,7 +372,7 @@ def train_planner(
     )
     rng = np.random.default_rng(seed)  # the same on every rank: the same global batches
     if rank:
-        torch.manual_seed(rank_seed(seed, rank))  # dropout differs between ranks
+        torch.manual_seed(distributed.rank_seed(seed))  # dropout differs between ranks
     history: list[dict[str, float]] = []
     first_epoch = 0
     if config.resume is not None:
@@ -391,11 +386,9 @@ def train_planner(
         opt.load_state_dict(state["optimizer"])  # follows the parameters' device
         sched.load_state_dict(state["scheduler"])
         rng.bit_generator.state = state["numpy_rng"]
-        ranks = state.get("torch_rng_ranks", [state["torch_rng"]])
-        if len(ranks) == world:
-            torch.set_rng_state(ranks[rank])
-        elif rank == 0:  # another number of ranks: rank 0 continues, the others start afresh
-            torch.set_rng_state(state["torch_rng"])
+        torch_rng = distributed.own(state.get("torch_rng_ranks"), state["torch_rng"])
+        if torch_rng is not None:  # None: a rank the checkpoint did not run, starting afresh
+            torch.set_rng_state(torch_rng)
         history = list(state["history"])
         first_epoch = state["epoch"] + 1
         if first_epoch >= config.epochs:

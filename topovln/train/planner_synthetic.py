@@ -28,6 +28,7 @@ from topovln.io import atomic_write_text
 from topovln.language.vocab import Vocab
 from topovln.maps import MapStore, TopoMap
 from topovln.maps.build import maps_key
+from topovln.modules.planner import PlannerConfig
 from topovln.world import House, NavGrid, generate_house, scene_id
 
 SPACING = {"ag": 1.6, "predefined": 1.2}  # metres between the lattice nodes of each kind
@@ -53,6 +54,31 @@ WORDS = (
     "wait",
     ".",
 )
+
+
+# A planner for smoke tests on the synthetic data: the cpu preset narrowed to width 32 with one
+# layer per stack (recipes take it as their `planner:` section).
+TINY_PLANNER: dict[str, int] = dict(
+    d_model=32,
+    gnn_out_dim=32,
+    gnn_node_dim=32,
+    gnn_hidden=32,
+    gnn_edge_in_dim=8,
+    gnn_edge_dim=16,
+    gnn_global_dim=16,
+    d_ff=64,
+    n_heads=2,
+    lang_layers=1,
+    map_layers=1,
+    cross_layers=1,
+    max_steps=8,
+    n_traj_positions=32,
+)
+
+
+def tiny_planner(**overrides: object) -> PlannerConfig:
+    """The cpu PlannerConfig with TINY_PLANNER's sizes (and `overrides`)."""
+    return PlannerConfig.preset("cpu", **{**TINY_PLANNER, **overrides})
 
 
 def synthetic_config(**overrides: object) -> DatasetConfig:
