@@ -37,6 +37,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scene": ("topovln.commands.scene:add", "scenes as mesh files: export | info"),
     "data": ("topovln.commands.data:add", "VLN-CE episode datasets: build | stats | show"),
     "navigate": ("topovln.commands.navigate:add", "run and picture one episode of a VLN agent"),
+    "launch": (
+        "topovln.commands.launch:add",
+        "a recipe as a Slurm (or local) submitit job, requeued and resumed on preemption",
+    ),
 }
 
 RECIPES_DIR = Path("recipes")
@@ -111,6 +115,10 @@ def _run(args: argparse.Namespace) -> None:
     from topovln.tracking import run_recipe  # imports torch: only once the recipe is valid
 
     run_dir, summary = run_recipe(recipe)
+    from topovln.distributed import is_main
+
+    if not is_main():
+        return  # under torchrun, rank 0 reports
     metrics = " ".join(f"{k}={_fmt(v)}" for k, v in summary.items() if _is_scalar(v))
     print(f"{run_dir}: {metrics}" if metrics else str(run_dir))
 
