@@ -17,23 +17,17 @@ import os
 import time
 from dataclasses import replace
 
+from topovln.bench.controller import collection_setup
 from topovln.collectors import CollectorBackend, next_batch, send_weights
-from topovln.modules.controller import HighLevelController
-from topovln.train.collection import build_collection_policy, make_collector
+from topovln.train.collection import make_collector
 from topovln.train.controller import DaggerConfig
-from topovln.world import generate_house, scene_id
 
 
 def bench_collect(scene_seed: int = 0, preset: str = "cpu", seed: int = 0, batches: int = 4):
     """Frames/s of local and Ray collection at 1 and 2 workers (one JSON-ready dict)."""
     import ray  # the distributed extra: pip install -e ".[distributed]"
 
-    base = DaggerConfig.preset(preset)
-    base.env.map_store().get(generate_house(scene_seed), scene_id(scene_seed), base.env.maps_seed)
-    c_high = HighLevelController(base.controller).eval()
-    policy, mixing, localisation = build_collection_policy(base.controller, c_high, seed)
-    mixing.set_beta(0.5)
-    localisation.set_enabled(False)
+    base, policy = collection_setup(preset, scene_seed, seed)
     cpus = os.cpu_count() or 1
     out: dict = {
         "preset": preset,

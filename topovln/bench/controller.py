@@ -15,6 +15,7 @@ import time
 from dataclasses import replace
 
 import torch
+from torch import nn
 
 from topovln.collectors import send_weights
 from topovln.modules.controller import ControllerLoss, HighLevelController
@@ -22,6 +23,18 @@ from topovln.train.collection import build_collection_policy, make_collector
 from topovln.train.controller import DaggerConfig
 from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 from topovln.world import generate_house, scene_id
+
+
+def collection_setup(preset: str, scene_seed: int, seed: int) -> tuple[DaggerConfig, nn.Module]:
+    """The preset's DAgger config with house ``scene_seed``'s maps in the store, and the real
+    collection policy over a fresh C_high at beta 0.5 with learned localisation."""
+    base = DaggerConfig.preset(preset)
+    base.env.map_store().get(generate_house(scene_seed), scene_id(scene_seed), base.env.maps_seed)
+    c_high = HighLevelController(base.controller).eval()
+    policy, mixing, localisation = build_collection_policy(base.controller, c_high, seed)
+    mixing.set_beta(0.5)
+    localisation.set_enabled(False)
+    return base, policy
 
 
 def bench_controller(
@@ -32,12 +45,7 @@ def bench_controller(
     train_steps: int = 30,
 ) -> dict:
     """Frames/s of 1- and 2-worker collection and training samples/s (one JSON-ready dict)."""
-    base = DaggerConfig.preset(preset)
-    base.env.map_store().get(generate_house(scene_seed), scene_id(scene_seed), base.env.maps_seed)
-    c_high = HighLevelController(base.controller).eval()
-    policy, mixing, localisation = build_collection_policy(base.controller, c_high, seed)
-    mixing.set_beta(0.5)
-    localisation.set_enabled(False)
+    base, policy = collection_setup(preset, scene_seed, seed)
     out: dict = {
         "preset": preset,
         "scene_seed": scene_seed,
