@@ -19,6 +19,12 @@ millimetres and the entity's ``per_scene_id``. We read that target as int32 (int
 for points beyond 32.7 m, which a wide camera's corner rays reach within a 12 m far plane; the
 wider format costs no measurable time). The shader and picture formats are process-wide SAPIEN
 settings, set here before any camera exists.
+
+Each camera is given a 1 x 1 texture as its ``BRDFLUT``: the minimal shader declares that sampler
+but never reads it, and without one SAPIEN's renderer computes its default BRDF lookup table
+with a compute shader at a process's first picture, which on lavapipe costs about 20 CPU seconds
+(measured: a one-box scene's first picture 15 s wall, 0.04 s with the texture; same pixels).
+Every env worker, collector worker and CLI process paid it.
 """
 
 from __future__ import annotations
@@ -148,6 +154,10 @@ def camera_layout(config: PanoramaConfig) -> CameraLayout:
     return CameraLayout(w, h, fx, fy, tuple(2 * half_sector * i for i in range(n)), map_x, map_y)
 
 
+def _unused_brdf_lut() -> sapien.render.RenderTexture:
+    return sapien.render.RenderTexture(np.zeros((1, 1, 4), np.uint8), 2, "R8G8B8A8Unorm")
+
+
 def _configure_renderer() -> None:
     sapien.render.set_camera_shader_dir("minimal")
     sapien.render.set_picture_format("Color", "r8g8b8a8unorm")
@@ -184,6 +194,9 @@ class PanoramaRig:
             self._mount.add_component(cam)
             self._cameras.append(cam)
         self._scene.add_entity(self._mount)
+        lut = _unused_brdf_lut()
+        for cam in self._cameras:  # cameras take textures once in a scene; see the docstring
+            cam.set_texture("BRDFLUT", lut)
         mosaic = (lay.height, lay.width * config.n_cameras)
         self._rgb = np.zeros((*mosaic, 3), np.uint8)
         self._pos = np.zeros((*mosaic, 4), np.int32)
