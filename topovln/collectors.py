@@ -1,5 +1,6 @@
 """Where collection runs: this machine's worker processes, or a Ray cluster; one choice shared by
-every DAgger job and ``vln_eval`` (the ``collector`` section of their recipes).
+every DAgger job and ``vln_eval`` (the ``collector`` section of their recipes; ``vln_eval`` uses
+it for Ray only, its local runs batch the agents' inference in this process instead).
 
 Both backends are TorchRL's own collectors over the same per-worker env constructors and policy
 factories: ``local`` is a ``MultiSyncCollector`` (one spawned process per worker, weights through
@@ -111,27 +112,32 @@ def check_workers(config: Any) -> None:
 def open_collector(
     backend: CollectorBackend,
     env_makers: Sequence[Callable[[], EnvBase]],
-    policy: nn.Module,
+    policy: nn.Module | None,
     policy_factories: Sequence[Callable[[], nn.Module]],
     frames_per_batch: int,
     in_process: bool = False,
+    next_obs: bool = False,
 ) -> BaseCollector:
     """A synchronous collector with one worker per env maker (worker ``w`` builds its env with
     ``env_makers[w]`` and its policy with ``policy_factories[w]``), or with ``in_process`` a
     ``Collector`` in this process running ``policy`` itself in ``env_makers[0]()``.
-    :func:`send_weights` sends ``policy``'s parameters and buffers to the workers. Batches are
-    [workers, *env batch, T] (in process: [*env batch, T]); the ``("next", obs)`` copies are
-    dropped (``compact_obs``: training reads the root observations only)."""
+    :func:`send_weights` sends ``policy``'s parameters and buffers to the workers (None: the
+    workers' policies are final, as in evaluation). Batches are [workers, *env batch, T] (in
+    process: [*env batch, T]); the ``("next", obs)`` copies are dropped unless ``next_obs``
+    (``compact_obs``: training reads the root observations only; evaluation needs the last
+    observation of each episode)."""
     if len(env_makers) != len(policy_factories) or not env_makers:
         raise ValueError(
             f"open_collector: {len(env_makers)} env makers and {len(policy_factories)} "
             "policy factories: expected one of each per worker, at least one"
         )
     # The envs carry what the policies need (primers), so no transform is added for them.
-    common = dict(compact_obs=True, auto_register_policy_transforms=False)
+    common = dict(compact_obs=not next_obs, auto_register_policy_transforms=False)
     if in_process:
-        if backend.backend != "local":
-            raise ValueError("open_collector: in-process collection needs the local backend")
+        if backend.backend != "local" or policy is None:
+            raise ValueError(
+                "open_collector: in-process collection needs the local backend and a policy"
+            )
         return Collector(
             env_makers[0](), policy, frames_per_batch=frames_per_batch, total_frames=-1, **common
         )

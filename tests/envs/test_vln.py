@@ -42,17 +42,14 @@ def env(vln_setup):
     env.close()
 
 
-def test_specs_pass_alone_and_in_a_parallel_env(vln_setup, env):
+def test_specs_pass_alone_for_both_map_kinds(vln_setup, env):
+    """(In a ParallelEnv: test_exactly_once_across_two_parallel_workers.)"""
     check_env_specs(env)
-    cfg = env_config(vln_setup, map_kind="predefined")
-    makers = [
-        functools.partial(VLNEnv, cfg, vln_setup["config"], worker=w, workers=2) for w in (0, 1)
-    ]
-    penv = ParallelEnv(2, makers)
+    predefined = VLNEnv(env_config(vln_setup, map_kind="predefined"), vln_setup["config"])
     try:
-        check_env_specs(penv)
+        check_env_specs(predefined)
     finally:
-        penv.close()
+        predefined.close()
 
 
 def test_reset_loads_the_episode_its_map_and_an_empty_plan(vln_setup, env):
@@ -136,6 +133,8 @@ def test_exactly_once_across_two_parallel_workers(vln_setup):
     ]
     env = ParallelEnv(2, makers)
     try:
+        check_env_specs(env)
+        call_workers(env, "restart_episodes")  # the spec check ran episodes
         n = call_workers(env, "num_episodes")[0]
         runs = rollout_episodes(env, policy, [episodes_of_worker(n, w, 2) for w in (0, 1)])
     finally:
@@ -149,6 +148,24 @@ def test_exactly_once_across_two_parallel_workers(vln_setup):
     ]
     assert sorted(ids) == sorted(kept)
     assert all(r.stopped for r in runs)
+    # The collector path (what Ray actors run; here the local workers): each worker builds the
+    # env and the agent from the recipe's entry, and the runs are the same.
+    from topovln.evaluate.vln import AgentEntry, RemoteAgent, VLNEvalConfig, collector_runs
+
+    entry = AgentEntry(PlannerSpec("shortest_path"), ControllerSpec("expert"))
+    recipe = VLNEvalConfig(dataset=str(vln_setup["data"]), maps_cache=vln_setup["maps"])
+    remote = RemoteAgent(recipe, vln_setup["config"], entry, ctx, cfg, sorted(scenes))
+    collected = {r.episode_id: r for r in collector_runs(remote, 2)}
+    assert sorted(collected) == sorted(ids)
+    for r in runs:
+        c = collected[r.episode_id]
+        np.testing.assert_array_equal(c.positions, r.positions)
+        assert (c.stopped, c.plan, c.collisions, c.success) == (
+            r.stopped,
+            r.plan,
+            r.collisions,
+            r.success,
+        )
 
 
 def test_a_serial_env_works_too(vln_setup):

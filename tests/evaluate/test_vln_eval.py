@@ -300,3 +300,39 @@ def test_a_policy_and_a_planner_in_one_agent(vln_setup, tmp_path, capsys):
 def test_a_seq2seq_file_given_as_cma(vln_setup, tmp_path, capsys):
     agent = {"policy": {"name": "cma", "checkpoint": str(vln_setup["e2e"])}}
     assert "holds a 'seq2seq' agent, not 'cma'" in bad_run(vln_setup, tmp_path, capsys, [agent])
+
+
+@pytest.mark.slow  # a local Ray instance and two actors per agent: about 2 minutes
+def test_ray_workers_give_the_local_results(vln_setup, tmp_path):
+    """collector.backend=ray (each actor builds its VLNEnv and the agent, runs its share) gives
+    the rows and the leaderboard files of the local ParallelEnv run, every episode once."""
+    e2e = {"policy": {"name": "seq2seq", "checkpoint": str(vln_setup["e2e"])}}
+    out = {}
+    for backend in ("local", "ray"):
+        root = tmp_path / backend
+        root.mkdir()
+        recipe = write_recipe(
+            vln_setup,
+            root,
+            [*agents(vln_setup), e2e],
+            collector={"backend": backend},
+            max_steps=60,
+            pictures=0,
+            videos=0,
+            threads=1,
+        )
+        assert main(["run", str(recipe)]) == 0
+        run = run_dir(root)
+        preds = {p.name: json.loads(p.read_text()) for p in (run / "predictions").glob("*.json")}
+        out[backend] = (json.loads((run / "results.json").read_text()), preds)
+    (local_rows, local_preds), (ray_rows, ray_preds) = out["local"], out["ray"]
+    assert ray_preds == local_preds and len(ray_preds) == 4
+    assert ray_rows == local_rows
+
+
+def test_ray_workers_and_a_serial_env_are_one_choice():
+    from topovln.collectors import CollectorBackend
+    from topovln.evaluate.vln import VLNEvalConfig
+
+    with pytest.raises(ValueError, match="choose one"):
+        VLNEvalConfig(collector=CollectorBackend(backend="ray"), backend="serial")

@@ -6,6 +6,10 @@
 stepping and their extra episodes are dropped. With ``VLNEnv``'s eval sampling, shares from
 ``episodes_of_worker`` run every episode of the split exactly once.
 
+``collect_episodes(batches, shares)`` cuts the same runs out of a TorchRL collector's batches
+([workers, T] frames with their ``"next"`` observations, each worker running its own policy, as
+Ray actors do): worker ``w`` contributes its first ``shares[w]`` episodes.
+
 Example:
     >>> runs = rollout_episodes(env, policy, [episodes_of_worker(n, w, 2) for w in (0, 1)])
     >>> sum(r.success for r in runs) / len(runs)   # doctest: +SKIP
@@ -13,12 +17,13 @@ Example:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import EnvBase, ParallelEnv, SerialEnv
 
@@ -77,6 +82,42 @@ def rollout_episodes(
                     live[b] = _start_run(next_td[b], count[b] < record)
             td = next_td
     return runs
+
+
+def collect_episodes(
+    batches: Iterable[TensorDictBase], shares: Sequence[int], record: int = 0
+) -> list[EpisodeRun]:
+    """Worker ``w``'s first ``shares[w]`` episodes out of collector ``batches`` ([workers, T]
+    or [workers, 1, T] for workers that batch their env, a worker's frames in time order,
+    batches continuing one another, ``("next", obs)`` kept);
+    the first ``record`` episodes of each worker keep their panoramas. Stops reading once every
+    worker has its share (frames past it are dropped, as :func:`rollout_episodes` drops the
+    extra episodes)."""
+    n = len(shares)
+    runs: list[EpisodeRun] = []
+    count = [0] * n
+    live: list[dict[str, Any] | None] = [None] * n
+    for batch in batches:
+        if batch.batch_size[0] != n or batch.batch_size[1:-1].numel() != 1:
+            raise ValueError(
+                f"collect_episodes: batch of shape {list(batch.batch_size)}, expected "
+                f"[{n} workers, T] or [{n} workers, 1, T]"
+            )
+        batch = batch.reshape(n, batch.shape[-1])
+        for w in range(n):
+            for step in batch[w].unbind(0):
+                if count[w] >= shares[w]:
+                    break
+                if live[w] is None:  # this frame's root is a fresh episode's first observation
+                    live[w] = _start_run(step, count[w] < record)
+                _append(live[w], step["next"])
+                if step["next", keys.DONE].item():
+                    runs.append(_finish(live[w], step))
+                    count[w] += 1
+                    live[w] = None
+        if all(c >= s for c, s in zip(count, shares, strict=True)):
+            return runs
+    raise ValueError(f"collect_episodes: the batches ended with {count} of {list(shares)} episodes")
 
 
 def act_on(policy: TensorDictModuleBase, td, device: torch.device | None):

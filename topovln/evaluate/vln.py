@@ -2,12 +2,15 @@
 
 Every agent (a registered planner and controller, see :mod:`topovln.policies.registry`) runs
 every episode of every (map kind, split) once through a ``ParallelEnv`` of ``VLNEnv`` workers
-(TorchRL's ``step_and_maybe_reset``), under VLN-CE's rules (STOP or 500 actions, sliding along
-walls). Metrics come from the agent's dense trajectory with VLN-CE's definitions (goal radius
-3 m, geodesic distances): SR, OS, NE, SPL, nDTW and SDTW (consecutive duplicate positions
-dropped; reference = the ``_gt.json.gz`` locations), plus the paper's PS (the plan's last node
-within 3 m of the goal) and CS (the agent stopped within 1 m of the plan's last node), steps,
-collisions and path length. Rates have Wilson 95% intervals, means percentile-bootstrap ones.
+(TorchRL's ``step_and_maybe_reset``; the agent's inference batched here, on ``device``), or
+with ``collector: {backend: ray}`` on Ray actors (TorchRL's ``RayCollector``: each actor builds
+its VLNEnv and the agent from the recipe's entry and runs its share), under VLN-CE's rules
+(STOP or 500 actions, sliding along walls). Metrics come from the agent's dense trajectory with
+VLN-CE's definitions (goal radius 3 m, geodesic distances): SR, OS, NE, SPL, nDTW and SDTW
+(consecutive duplicate positions dropped; reference = the ``_gt.json.gz`` locations), plus the
+paper's PS (the plan's last node within 3 m of the goal) and CS (the agent stopped within 1 m
+of the plan's last node), steps, collisions and path length. Rates have Wilson 95% intervals,
+means percentile-bootstrap ones.
 
 The output folder receives ``results.json`` (one row per agent x map x split: ``planner``,
 ``controller``, ``agent``, ``map``, ``split``, ``episodes``, ``oracle``, ``ps``, ``cs``, ``sr``,
@@ -34,16 +37,18 @@ import json
 import math
 import re
 import sys
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.envs import ParallelEnv, SerialEnv, TransformedEnv
+from torchrl.envs import EnvBase, ParallelEnv, SerialEnv, TransformedEnv
 
+from topovln.collectors import CollectorBackend, next_batch, open_collector
 from topovln.data.config import DatasetConfig
 from topovln.data.episode import Episode
 from topovln.data.files import SPLITS, load_ground_truth, load_vocab
@@ -51,7 +56,7 @@ from topovln.data.source import DatasetMaps
 from topovln.data.vlnce import world_to_vlnce
 from topovln.devices import check_device, resolve_device
 from topovln.envs import NavEnvConfig
-from topovln.envs.rollout import EpisodeRun, call_workers, rollout_episodes
+from topovln.envs.rollout import EpisodeRun, call_workers, collect_episodes, rollout_episodes
 from topovln.envs.vln import VLNEnv, VLNEnvConfig, episodes_of_worker
 from topovln.evaluate.metrics import (
     DTW_THRESHOLD,
@@ -87,6 +92,8 @@ MEANS = ("ne", "spl", "ndtw", "sdtw", "steps", "collisions", "path_length")
 MAP_LABELS = {"ag": "AG", "predefined": "Predefined"}
 # The env and plan panoramas of agents that do not say (oracles): the cpu controller's.
 DEFAULT_PANO_SIZE, DEFAULT_DEPTH_SCALE = (32, 96), 15.0
+# Frames each Ray worker steps per collector batch (an episode runs over several batches).
+RAY_FRAMES_PER_WORKER = 64
 
 
 @dataclass(frozen=True)
@@ -141,7 +148,12 @@ class VLNEvalConfig:
     workers: int = 2
     """VLNEnv workers (each runs its share of the episodes)."""
     backend: Literal["parallel", "serial"] = "parallel"
-    """One process per worker (ParallelEnv) or all in this process (SerialEnv)."""
+    """With the local collector: one process per worker (ParallelEnv) or all in this process
+    (SerialEnv)."""
+    collector: CollectorBackend = field(default_factory=CollectorBackend)
+    """Where the workers run: "local" (this machine, ``backend``) or "ray" (one Ray actor per
+    worker, each building its env and the agent itself and running the agent on its CPUs;
+    ``device`` is then unused)."""
     pictures: int = 2
     """Episodes pictured per (agent, map, split)."""
     videos: int = 1
@@ -170,6 +182,11 @@ class VLNEvalConfig:
         if self.backend not in ("parallel", "serial"):
             raise ValueError(
                 f"VLNEvalConfig.backend={self.backend!r}: expected 'parallel' or 'serial'"
+            )
+        if self.collector.backend == "ray" and self.backend == "serial":
+            raise ValueError(
+                "VLNEvalConfig: backend='serial' runs the workers in this process; "
+                "collector.backend='ray' runs them on Ray actors: choose one"
             )
         for name in ("max_steps", "workers", "max_plan_nodes", "bootstrap_resamples"):
             if getattr(self, name) < 1:
@@ -385,13 +402,20 @@ def agent_bank(
 
 
 def make_env(
-    config: VLNEnvConfig, dataset: DatasetConfig, workers: int, backend: str
+    config: VLNEnvConfig,
+    dataset: DatasetConfig,
+    n: int,
+    backend: str,
+    first_worker: int = 0,
+    workers: int | None = None,
 ) -> SerialEnv | ParallelEnv:
+    """``n`` VLNEnv workers ``first_worker, ...`` of ``workers`` (default ``n``) in one batched
+    env: a ParallelEnv or (``backend="serial"``) a SerialEnv."""
     makers = [
-        functools.partial(VLNEnv, config, dataset, worker=w, workers=workers)
-        for w in range(workers)
+        functools.partial(VLNEnv, config, dataset, worker=w, workers=workers or n)
+        for w in range(first_worker, first_worker + n)
     ]
-    return (ParallelEnv if backend == "parallel" else SerialEnv)(workers, makers)
+    return (ParallelEnv if backend == "parallel" else SerialEnv)(n, makers)
 
 
 def ensure_node_features(source: DatasetMaps, agent: Agent, kinds: Sequence[str], scenes) -> None:
@@ -450,7 +474,7 @@ def evaluate_vln(
         for split in config.splits:
             episodes = {ep.episode_id: ep for ep in _selected(source, split, config)}
             gt = load_ground_truth(config.dataset, split)
-            runs = _run_agents(config, source, agents, kind, split, episodes)
+            runs = _run_agents(config, source, entries, agents, context, split, episodes)
             for index, (agent, agent_runs) in enumerate(zip(agents, runs, strict=True)):
                 runs_out[(agent.label, kind, split)] = agent_runs
                 metrics = [
@@ -496,13 +520,15 @@ def evaluate_vln(
 def _run_agents(
     config: VLNEvalConfig,
     source: DatasetMaps,
+    entries: Sequence[AgentEntry],
     agents: list[Agent],
-    kind: str,
+    context: AgentContext,
     split: str,
     episodes: Mapping[int, Episode],
 ) -> list[list[EpisodeRun]]:
     """Each agent's runs (by episode id) of ``episodes``; agents whose needs agree share one
-    batched env, restarted between them."""
+    batched env, restarted between them (on Ray: one collector per agent)."""
+    kind = context.map_kind
     scenes = sorted({ep.scene_id for ep in episodes.values()})
     needs = [EnvNeeds.of(a) for a in agents]
     groups: dict[EnvNeeds, list[int]] = {}
@@ -516,6 +542,12 @@ def _run_agents(
         for i in members:
             ensure_node_features(source, agents[i], [kind], scenes)
         env_cfg = env_config(config, group_needs, kind, split, tuple(episodes))
+        if config.collector.backend == "ray":
+            for i in members:
+                remote = RemoteAgent(config, source.config, entries[i], context, env_cfg, scenes)
+                runs = collector_runs(remote, workers, record)
+                out[i] = sorted(runs, key=lambda r: r.episode_id)
+            continue
         env = make_env(env_cfg, source.config, workers, config.backend)
         try:
             n = call_workers(env, "num_episodes")[0]
@@ -534,6 +566,74 @@ def _run_agents(
         finally:
             env.close()
     return out
+
+
+@dataclass(frozen=True)
+class RemoteAgent:
+    """What a Ray worker needs to build its env and the agent itself (no module or map crosses
+    the network): the recipe, the dataset's build config, the agent's entry and context."""
+
+    config: VLNEvalConfig
+    dataset: DatasetConfig
+    entry: AgentEntry
+    context: AgentContext
+    env_config: VLNEnvConfig
+    scenes: Sequence[str]
+
+    def make_env(self, worker: int, workers: int) -> EnvBase:
+        """Worker ``worker``'s VLNEnv (its episode share) with the agent's state carrier, batched
+        [1] as the policies expect (in the actor's process: a ``SerialEnv``)."""
+        env = make_env(
+            self.env_config, self.dataset, 1, "serial", first_worker=worker, workers=workers
+        )
+        if self.entry.policy is None:
+            return env
+        state = build_policy_component(self.entry.policy, self.context).state
+        return TransformedEnv(env, state) if state is not None else env
+
+    def make_policy(self) -> TensorDictModuleBase:
+        """The agent's policy, built in the worker as the driver builds it."""
+        for module in self.config.imports:
+            import_components(module)
+        if self.config.threads:
+            torch.set_num_threads(self.config.threads)
+        agent = build_agent(self.entry, self.context)
+        source = DatasetMaps(self.config.dataset, self.dataset, self.config.maps_cache)
+        kind, scenes = self.context.map_kind, self.scenes
+        return agent.build_policy(
+            functools.partial(agent_bank, source, agent, kind, scenes, self.env_config)
+        )
+
+
+def collector_runs(agent: RemoteAgent, workers: int, record: int = 0) -> list[EpisodeRun]:
+    """The agent's runs through a collector on ``agent.config.collector`` (Ray actors, or
+    local worker processes) with ``workers`` workers, each building its env and policy: worker
+    ``w`` runs the share :func:`episodes_of_worker` gives it (every episode once), its frames
+    cut into runs here; the first ``record`` runs of each worker keep their panoramas."""
+    probe = VLNEnv(agent.env_config, agent.dataset)
+    try:
+        n = probe.num_episodes()
+    finally:
+        probe.close()
+    collector = open_collector(
+        agent.config.collector,
+        [functools.partial(agent.make_env, w, workers) for w in range(workers)],
+        None,
+        [agent.make_policy] * workers,
+        workers * RAY_FRAMES_PER_WORKER,
+        next_obs=True,
+    )
+    try:
+        shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
+        return collect_episodes(_batches(collector), shares, record)
+    finally:
+        collector.shutdown()
+
+
+def _batches(collector) -> Iterator[TensorDictBase]:
+    batches = iter(collector)
+    while True:
+        yield next_batch(batches)
 
 
 def import_components(module: str) -> None:
