@@ -262,7 +262,13 @@ def test_an_end_to_end_agent_runs_once_without_a_map(vln_setup, tmp_path):
     e2e = {"policy": {"name": "seq2seq", "checkpoint": str(vln_setup["e2e"])}}
     oracle = {"planner": {"name": "shortest_path"}, "controller": {"name": "expert"}}
     recipe = write_recipe(
-        vln_setup, tmp_path, [e2e, oracle], kinds=["ag", "predefined"], max_steps=40
+        vln_setup,
+        tmp_path,
+        [e2e, oracle],
+        kinds=["ag", "predefined"],
+        max_steps=40,
+        workers=1,
+        backend="serial",
     )
     assert main(["run", str(recipe)]) == 0
     run = run_dir(tmp_path)
