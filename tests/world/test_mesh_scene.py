@@ -23,13 +23,13 @@ def exported(tmp_path_factory):
 
 
 def test_round_trip_matches_the_house(exported):
-    """The issue's round trip: grid IoU >= 0.95, geodesics within 2 % (mean; the residual is
-    the door frame trim, which the house grid leaves out and the mesh has), panoramas close."""
+    """The issue's round trip: grid IoU >= 0.95, geodesics within 2 %, panoramas close. (Before
+    the door trim was marked as no obstacle, 77% of house 3's pairs were within 2 %.)"""
     report = scene_round_trip(3, pairs=40, views=2, out=exported)
     assert report["grid_iou"] >= 0.95
     assert report["geodesic_pairs"] >= 30 and report["geodesic_unreachable"] == 0
     assert report["geodesic_rel_error"]["mean"] <= 0.02
-    assert report["geodesic_rel_error"]["within_2pct"] >= 0.7
+    assert report["geodesic_rel_error"]["within_2pct"] >= 0.95
     assert report["psnr_db"]["min"] >= 35.0  # colours round to 8 bits in the .glb
     assert report["depth_abs_error_m"] < 0.01
 
@@ -59,6 +59,30 @@ def _room(z0: float, colour: tuple[int, int, int, int]) -> trimesh.Trimesh:
     mesh = trimesh.util.concatenate(parts)
     mesh.visual.vertex_colors = np.tile(np.array(colour, np.uint8), (len(mesh.vertices), 1))
     return mesh
+
+
+def test_parts_marked_as_no_obstacle_render_but_do_not_block(tmp_path, exported):
+    doors = [p for p in load_mesh_scene(exported).parts if p.semantic == 4]
+    assert doors and not any(p.obstacle for p in doors)  # the house's trim, through extras
+    room, post = (
+        _room(0.0, (200, 200, 200, 255)),
+        trimesh.creation.box(bounds=[[1, 2.2, 0], [1.2, 2.4, 2]]),
+    )
+    for obstacle, blocked in ((True, True), (False, False)):
+        post.metadata["obstacle"] = obstacle
+        scene = trimesh.Scene()
+        scene.add_geometry(room, geom_name="room")
+        scene.add_geometry(post, geom_name="post")
+        path = tmp_path / f"post_{obstacle}.glb"
+        scene.export(path)
+        loaded = load_mesh_scene(path, MeshSceneConfig(up_axis="z"))
+        assert len(loaded.parts) == 2  # rendered either way
+        assert (not loaded.navgrid().is_navigable(np.array([[1.1, 2.3]]))[0]) == blocked
+    post.metadata["obstacle"] = "no"
+    scene = trimesh.Scene([room, post])
+    scene.export(tmp_path / "bad.glb")
+    with pytest.raises(ValueError, match="obstacle='no'; expected true or false"):
+        load_mesh_scene(tmp_path / "bad.glb", MeshSceneConfig(up_axis="z"))
 
 
 def test_vertex_coloured_z_up_ply_with_two_floors(tmp_path):

@@ -65,6 +65,8 @@ def _trimesh(part: MeshPart, images: dict[int, object]):
         visual=trimesh.visual.TextureVisuals(uv=uv, material=material),
         process=False,
     )
+    if not part.obstacle:  # written as the glTF mesh's extras, read back by load_mesh_scene
+        mesh.metadata["obstacle"] = False
     return mesh
 
 

@@ -202,6 +202,8 @@ def house_parts(house: House) -> list[MeshPart]:
                 roughness,
                 base_color=(1.0, 1.0, 1.0, 1.0),
                 semantic=sem,
+                # The house's grid keeps its doorways open: the trim is decoration there.
+                obstacle=sem != SEMANTIC_DOOR,
             )
         )
     return out

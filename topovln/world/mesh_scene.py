@@ -89,7 +89,9 @@ class MeshPart:
     first row), ``texture`` [H, W, 4] (uint8, or float32 in [0, 1]) base colour or None,
     ``roughness_texture`` like ``texture`` (roughness in channel 0) or None; the factors apply
     where there is no texture. ``semantic`` is a :mod:`topovln.world.house` semantic id (0:
-    none)."""
+    none). ``obstacle`` False: the part renders but does not block the agent (a glTF mesh whose
+    ``extras`` hold ``"obstacle": false``, e.g. a house's door trim, which its own grid leaves
+    out)."""
 
     name: str
     vertices: np.ndarray
@@ -102,6 +104,7 @@ class MeshPart:
     roughness: float = 0.9
     metallic: float = 0.0
     semantic: int = 0
+    obstacle: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,6 +143,15 @@ class MeshScene:
             [p.vertices[p.triangles].astype(np.float64) for p in self.parts], axis=0
         )
 
+    @cached_property
+    def obstacle_triangles(self) -> np.ndarray:
+        """float64 [T, 3, 3]: the triangles of the parts that block the agent."""
+        return np.concatenate(
+            [p.vertices[p.triangles].astype(np.float64) for p in self.parts if p.obstacle]
+            or [np.zeros((0, 3, 3))],
+            axis=0,
+        )
+
     @property
     def bounds(self) -> tuple[float, float, float, float]:
         lo, hi = self.triangles[..., :2].min((0, 1)), self.triangles[..., :2].max((0, 1))
@@ -169,7 +181,7 @@ class MeshScene:
         if key not in self._grids:
             cfg = self.config
             self._grids[key] = mesh_navgrid(
-                self.triangles, 0.0, cell, agent_radius, cfg.step_height, cfg.agent_height
+                self.obstacle_triangles, 0.0, cell, agent_radius, cfg.step_height, cfg.agent_height
             )
         return self._grids[key]
 
@@ -219,12 +231,18 @@ def _semantic(name: str) -> int:
     return int(match.group(1)) if match and int(match.group(1)) < 2**15 else 0
 
 
-def _part(name: str, mesh, rotation: np.ndarray, offset: np.ndarray) -> MeshPart:
-    """A trimesh mesh as a :class:`MeshPart` in the world frame."""
+def _part(name: str, mesh, rotation: np.ndarray, offset: np.ndarray, path: Path) -> MeshPart:
+    """A trimesh mesh as a :class:`MeshPart` in the world frame (its glTF ``extras`` may say
+    ``"obstacle": false``)."""
     import dataclasses
 
+    obstacle = mesh.metadata.get("obstacle", True)
+    if not isinstance(obstacle, bool):
+        raise ValueError(
+            f"{path}: mesh {name!r} has extras obstacle={obstacle!r}; expected true or false"
+        )
     part = _visual_part(name, mesh, rotation, offset)
-    return dataclasses.replace(part, semantic=_semantic(name))
+    return dataclasses.replace(part, semantic=_semantic(name), obstacle=obstacle)
 
 
 def _visual_part(name: str, mesh, rotation: np.ndarray, offset: np.ndarray) -> MeshPart:
@@ -318,7 +336,7 @@ def load_mesh_scene(
     floor_z = _pick_floor(path, floors, config.floor_height)
     offset = np.array([0.0, 0.0, -floor_z])
     parts = tuple(
-        _part(m.metadata.get("name") or f"{path.stem}_{k}", m, rotation, offset)
+        _part(m.metadata.get("name") or f"{path.stem}_{k}", m, rotation, offset, path)
         for k, m in enumerate(meshes)
     )
     return MeshScene(
