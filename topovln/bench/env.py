@@ -41,7 +41,9 @@ def bench_env(
     grid = NavGrid.from_house(house)
     sim = Simulator(house, nocache.sim, grid)
     points = grid.sample_navigable(np.random.default_rng(seed), renders + 1)
-    sim.rig.render(points[-1])  # the first picture of a process compiles shaders
+    start = time.perf_counter()
+    sim.rig.render(points[-1])  # a process's first picture sets up the renderer's pipelines
+    first = time.perf_counter() - start
     start = time.perf_counter()
     for p in points[:-1]:
         sim.rig.render(p)
@@ -53,10 +55,11 @@ def bench_env(
         "pano": [pano.height, pano.width],
         "scene_seed": scene_seed,
         "render_panos_per_s": render_rate,
+        "first_picture_s": round(first, 3),  # in this process (the CLI's: its first picture)
     }
     for name, cfg in (("nocache", nocache), ("cache", cached)):
         env = NavEnv(scene_seed=scene_seed, config=cfg, seed=seed)
-        _random_steps(env, 20, seed)  # warm-up: shader compilation, first renders
+        _random_steps(env, 20, seed)  # warm-up: first renders
         out[f"navenv_steps_per_s_{name}"] = _random_steps(env, steps, seed)
         if name == "cache":
             out["cache_hit_rate"] = round(

@@ -36,7 +36,7 @@ def measure(preset: str, n: int, seed: int = 0) -> tuple[float, float]:
         generate_house(seed), SimConfig(pano=PanoramaConfig.preset(preset), cache_quantum=0.0)
     )
     points = sim.navgrid.sample_navigable(np.random.default_rng(seed), n)
-    sim.render(points[0])  # the first picture compiles shaders (seconds)
+    sim.render(points[0])  # warm-up: the first picture sets up the renderer's pipelines
     start, cpu = time.perf_counter(), time.process_time()
     for xy in points:
         sim.render(xy)
