@@ -92,8 +92,8 @@ MEANS = ("ne", "spl", "ndtw", "sdtw", "steps", "collisions", "path_length")
 MAP_LABELS = {"ag": "AG", "predefined": "Predefined"}
 # The env and plan panoramas of agents that do not say (oracles): the cpu controller's.
 DEFAULT_PANO_SIZE, DEFAULT_DEPTH_SCALE = (32, 96), 15.0
-# Frames each Ray worker steps per collector batch (an episode runs over several batches).
-RAY_FRAMES_PER_WORKER = 64
+# Frames each collector worker (Ray actor) steps per batch (an episode runs over several batches).
+COLLECTOR_FRAMES_PER_WORKER = 64
 
 
 @dataclass(frozen=True)
@@ -620,7 +620,7 @@ def collector_runs(agent: RemoteAgent, workers: int, record: int = 0) -> list[Ep
         [functools.partial(agent.make_env, w, workers) for w in range(workers)],
         None,
         [agent.make_policy] * workers,
-        workers * RAY_FRAMES_PER_WORKER,
+        workers * COLLECTOR_FRAMES_PER_WORKER,
         next_obs=True,
     )
     try:
@@ -644,7 +644,7 @@ def import_components(module: str) -> None:
             raise FileNotFoundError(f"vln_eval imports: {path} does not exist")
         spec = importlib.util.spec_from_file_location(f"topovln_user_{path.stem}", path)
         mod = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = mod  # spawned env workers never need it: policies run here
+        sys.modules[spec.name] = mod  # env workers never need it; Ray workers import it too
         spec.loader.exec_module(mod)
     else:
         importlib.import_module(module)
