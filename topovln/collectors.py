@@ -167,8 +167,9 @@ def _ray_collector(
     frames_per_batch: int,
     common: dict[str, Any],
 ) -> BaseCollector:
-    """TorchRL's RayCollector, synchronous, one actor per env maker."""
-    return Collector(
+    """TorchRL's RayCollector, synchronous, one actor per env maker, returned once every actor
+    has built its envs and policy."""
+    collector = Collector(
         list(env_makers),
         backend="ray",
         sync=True,
@@ -190,6 +191,10 @@ def _ray_collector(
             },
         },
     )
+    # An actor answers only after its constructor: waiting here keeps slow start-ups (a busy
+    # node) out of the first weight push, whose gloo rendezvous TorchRL gives 60 s (0.14.1).
+    collector.get_distant_attr("frames_per_batch")
+    return collector
 
 
 def send_weights(collector: BaseCollector, policy: nn.Module) -> None:

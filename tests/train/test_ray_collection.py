@@ -37,6 +37,10 @@ def two_workers(tiny: DaggerConfig, backend: str) -> DaggerConfig:
     )
 
 
+# Slow: a local Ray instance beside the local collector (40-126 s here); on 2 cores loaded by
+# other jobs the actors' start-up once outlasted TorchRL's 60 s weight-sync rendezvous (CI run,
+# 2026-12-17), which open_collector now waits out before the first push.
+@pytest.mark.slow
 def test_ray_collects_the_frames_and_labels_of_the_local_backend(
     tiny_dagger, tmp_path, local_ray, stored_buffer
 ):
