@@ -34,6 +34,27 @@ def one_torch_thread():
 # The planner fixtures import topovln.train when used, not when a test session starts.
 
 
+@pytest.fixture
+def fail_on_second_call(monkeypatch) -> Callable[[Any, str, str], list]:
+    """``fail_on_second_call(module, name, message)``: ``module.name`` raises
+    ``RuntimeError(message)`` on its second call (a crash after the first epoch or iteration);
+    the other calls run the real function. Returns the list that grows by one per call."""
+
+    def patch(module: Any, name: str, message: str) -> list:
+        real, calls = getattr(module, name), []
+
+        def wrapper(*args, **kwargs):
+            calls.append(1)
+            if len(calls) == 2:
+                raise RuntimeError(message)
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, wrapper)
+        return calls
+
+    return patch
+
+
 @pytest.fixture(scope="session")
 def synthetic_planner_dataset(tmp_path_factory) -> Callable[[str, int], Path]:
     """make(name, seed): a new temporary folder (named after `name`) holding the synthetic planner

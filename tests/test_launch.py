@@ -58,18 +58,10 @@ def test_the_newest_attempt_with_a_checkpoint_is_resumed(tmp_path):
     assert finished(runs, name) == (a, {"sr": 0.5})
 
 
-def test_a_crashed_attempt_is_continued_then_returned(recipe, monkeypatch):
+def test_a_crashed_attempt_is_continued_then_returned(recipe, fail_on_second_call):
     import topovln.train.planner as planner
 
-    real, calls = planner.validate, []
-
-    def crash_in_epoch_1(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 2:
-            raise RuntimeError("preempted")
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(planner, "validate", crash_in_epoch_1)
+    calls = fail_on_second_call(planner, "validate", "preempted")  # crashes in epoch 1
     with pytest.raises(RuntimeError, match="preempted"):
         run_attempt(str(recipe), ["seed=1"], "j1")
     runs = Path(load_recipe(recipe).runs_dir)

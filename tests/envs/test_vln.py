@@ -155,7 +155,8 @@ def test_exactly_once_across_two_parallel_workers(vln_setup):
     entry = AgentEntry(PlannerSpec("shortest_path"), ControllerSpec("expert"))
     recipe = VLNEvalConfig(dataset=str(vln_setup["data"]), maps_cache=vln_setup["maps"])
     remote = RemoteAgent(recipe, vln_setup["config"], entry, ctx, cfg, sorted(scenes))
-    collected = {r.episode_id: r for r in collector_runs(remote, 2)}
+    shares = [episodes_of_worker(n, w, 2) for w in (0, 1)]
+    collected = {r.episode_id: r for r in collector_runs(remote, shares)}
     assert sorted(collected) == sorted(ids)
     for r in runs:
         c = collected[r.episode_id]

@@ -55,20 +55,12 @@ def tiny_dagger(tmp_path_factory) -> DaggerConfig:
 
 
 @pytest.fixture
-def killed_in_iteration_1(monkeypatch):
+def killed_in_iteration_1(monkeypatch, fail_on_second_call):
     """Makes the DAgger loop's training step raise in iteration 1 (after its collection);
     ``undo()`` restores it."""
     import topovln.train.dagger as dagger
 
-    real, calls = dagger.train_epochs, []
-
-    def train_epochs(*args, **kwargs):
-        calls.append(1)
-        if len(calls) == 2:
-            raise RuntimeError("killed")
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(dagger, "train_epochs", train_epochs)
+    fail_on_second_call(dagger, "train_epochs", "killed")
     return monkeypatch
 
 

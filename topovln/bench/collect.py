@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import replace
 
-from topovln.bench.controller import collection_setup
+from topovln.bench.controller import at_workers, collection_setup
 from topovln.collectors import CollectorBackend, next_batch, send_weights
 from topovln.train.collection import make_collector
 from topovln.train.controller import DaggerConfig
@@ -42,12 +41,8 @@ def bench_collect(scene_seed: int = 0, preset: str = "cpu", seed: int = 0, batch
     try:
         for backend in ("local", "ray"):
             for workers in (1, 2):
-                cfg = replace(
-                    base,
-                    workers=workers,
-                    train_scenes=(scene_seed,),
-                    frames_per_batch=base.frames_per_batch // 2 * workers,
-                    collector=CollectorBackend(backend=backend),
+                cfg = at_workers(
+                    base, workers, scene_seed, collector=CollectorBackend(backend=backend)
                 )
                 startup, fps = _rate(cfg, policy, seed, batches)
                 out[f"startup_s_{backend}_{workers}w"] = startup

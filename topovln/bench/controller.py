@@ -37,6 +37,19 @@ def collection_setup(preset: str, scene_seed: int, seed: int) -> tuple[DaggerCon
     return base, policy
 
 
+def at_workers(base: DaggerConfig, workers: int, scene_seed: int, **changes) -> DaggerConfig:
+    """``base`` collecting in house ``scene_seed`` with ``workers`` workers, each stepping the
+    frames a worker steps in the preset's 2-worker batch (so rates compare across counts)."""
+    per_worker = base.frames_per_batch // 2
+    return replace(
+        base,
+        workers=workers,
+        train_scenes=(scene_seed,),
+        frames_per_batch=per_worker * workers,
+        **changes,
+    )
+
+
 def bench_controller(
     scene_seed: int = 0,
     preset: str = "cpu",
@@ -54,12 +67,7 @@ def bench_controller(
     }
     frames = []
     for workers in (1, 2):
-        cfg = replace(
-            base,
-            workers=workers,
-            train_scenes=(scene_seed,),
-            frames_per_batch=base.frames_per_batch // 2 * workers,
-        )
+        cfg = at_workers(base, workers, scene_seed)
         collector = make_collector(cfg, policy, [seed + w for w in range(workers)])
         try:
             send_weights(collector, policy)

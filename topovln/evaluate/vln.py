@@ -46,7 +46,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.envs import EnvBase, ParallelEnv, SerialEnv, TransformedEnv
+from torchrl.envs import EnvBase, ParallelEnv, SerialEnv, Transform, TransformedEnv
 
 from topovln.collectors import CollectorBackend, next_batch, open_collector
 from topovln.data.config import DatasetConfig
@@ -543,9 +543,14 @@ def _run_agents(
             ensure_node_features(source, agents[i], [kind], scenes)
         env_cfg = env_config(config, group_needs, kind, split, tuple(episodes))
         if config.collector.backend == "ray":
+            n = episode_count(env_cfg, source.config)
+            shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
             for i in members:
-                remote = RemoteAgent(config, source.config, entries[i], context, env_cfg, scenes)
-                runs = collector_runs(remote, workers, record)
+                state = agents[i].policy.state if agents[i].policy is not None else None
+                remote = RemoteAgent(
+                    config, source.config, entries[i], context, env_cfg, scenes, state
+                )
+                runs = collector_runs(remote, shares, record)
                 out[i] = sorted(runs, key=lambda r: r.episode_id)
             continue
         env = make_env(env_cfg, source.config, workers, config.backend)
@@ -571,7 +576,8 @@ def _run_agents(
 @dataclass(frozen=True)
 class RemoteAgent:
     """What a Ray worker needs to build its env and the agent itself (no module or map crosses
-    the network): the recipe, the dataset's build config, the agent's entry and context."""
+    the network): the recipe, the dataset's build config, the agent's entry and context, and
+    the env transform that carries an end-to-end agent's recurrent state (None: none)."""
 
     config: VLNEvalConfig
     dataset: DatasetConfig
@@ -579,6 +585,7 @@ class RemoteAgent:
     context: AgentContext
     env_config: VLNEnvConfig
     scenes: Sequence[str]
+    state: Transform | None = None
 
     def make_env(self, worker: int, workers: int) -> EnvBase:
         """Worker ``worker``'s VLNEnv (its episode share) with the agent's state carrier, batched
@@ -586,10 +593,7 @@ class RemoteAgent:
         env = make_env(
             self.env_config, self.dataset, 1, "serial", first_worker=worker, workers=workers
         )
-        if self.entry.policy is None:
-            return env
-        state = build_policy_component(self.entry.policy, self.context).state
-        return TransformedEnv(env, state) if state is not None else env
+        return TransformedEnv(env, self.state.clone()) if self.state is not None else env
 
     def make_policy(self) -> TensorDictModuleBase:
         """The agent's policy, built in the worker as the driver builds it."""
@@ -605,16 +609,22 @@ class RemoteAgent:
         )
 
 
-def collector_runs(agent: RemoteAgent, workers: int, record: int = 0) -> list[EpisodeRun]:
-    """The agent's runs through a collector on ``agent.config.collector`` (Ray actors, or
-    local worker processes) with ``workers`` workers, each building its env and policy: worker
-    ``w`` runs the share :func:`episodes_of_worker` gives it (every episode once), its frames
-    cut into runs here; the first ``record`` runs of each worker keep their panoramas."""
-    probe = VLNEnv(agent.env_config, agent.dataset)
+def episode_count(config: VLNEnvConfig, dataset: DatasetConfig) -> int:
+    """How many episodes the VLNEnv workers of ``config`` share (those with a usable plan)."""
+    probe = VLNEnv(config, dataset)
     try:
-        n = probe.num_episodes()
+        return probe.num_episodes()
     finally:
         probe.close()
+
+
+def collector_runs(agent: RemoteAgent, shares: Sequence[int], record: int = 0) -> list[EpisodeRun]:
+    """The agent's runs through a collector on ``agent.config.collector`` (Ray actors, or
+    local worker processes), one worker per share, each building its env and policy: worker
+    ``w`` runs its first ``shares[w]`` episodes (with :func:`episodes_of_worker`'s shares,
+    every episode once), its frames cut into runs here; the first ``record`` runs of each
+    worker keep their panoramas."""
+    workers = len(shares)
     collector = open_collector(
         agent.config.collector,
         [functools.partial(agent.make_env, w, workers) for w in range(workers)],
@@ -624,7 +634,6 @@ def collector_runs(agent: RemoteAgent, workers: int, record: int = 0) -> list[Ep
         next_obs=True,
     )
     try:
-        shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
         return collect_episodes(_batches(collector), shares, record)
     finally:
         collector.shutdown()
