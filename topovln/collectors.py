@@ -1,6 +1,6 @@
 """Where collection runs: this machine's worker processes, or a Ray cluster; one choice shared by
 every DAgger job and ``vln_eval`` (the ``collector`` section of their recipes; ``vln_eval`` uses
-it for Ray only, its local runs batch the agents' inference in this process instead).
+it when its agents run in the workers, ``inference: workers``).
 
 Both backends are TorchRL's own collectors over the same per-worker env constructors and policy
 factories: ``local`` is a ``MultiSyncCollector`` (one spawned process per worker, weights through

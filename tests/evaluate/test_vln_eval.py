@@ -308,37 +308,72 @@ def test_a_seq2seq_file_given_as_cma(vln_setup, tmp_path, capsys):
     assert "holds a 'seq2seq' agent, not 'cma'" in bad_run(vln_setup, tmp_path, capsys, [agent])
 
 
-@pytest.mark.slow  # a local Ray instance and two actors per agent: about 2 minutes
-def test_ray_workers_give_the_local_results(vln_setup, tmp_path):
-    """collector.backend=ray (each actor builds its VLNEnv and the agent, runs its share) gives
-    the rows and the leaderboard files of the local ParallelEnv run, every episode once."""
+@pytest.mark.parametrize(
+    ("workers", "every_agent"),
+    [
+        # Two agents (a learned controller's and a recurrent one's): spawned workers start
+        # an env and the agent each, per agent.
+        pytest.param({"inference": "workers"}, False, id="local-processes"),
+        # A local Ray instance and two actors per agent: about 2 minutes.
+        pytest.param({"collector": {"backend": "ray"}}, True, id="ray", marks=pytest.mark.slow),
+    ],
+)
+def test_agents_in_the_workers_give_the_driver_results(vln_setup, tmp_path, workers, every_agent):
+    """Agents run by the workers (each builds its VLNEnv and the agent, runs its share; local
+    processes or Ray actors) give the rows and the leaderboard files of the run whose agents
+    are batched in the driver over a ParallelEnv, every episode once."""
     e2e = {"policy": {"name": "seq2seq", "checkpoint": str(vln_setup["e2e"])}}
+    tested = [*agents(vln_setup), e2e] if every_agent else [agents(vln_setup)[1], e2e]
     out = {}
-    for backend in ("local", "ray"):
-        root = tmp_path / backend
+    for name, where in (("driver", {"inference": "driver"}), ("workers", workers)):
+        root = tmp_path / name
         root.mkdir()
         recipe = write_recipe(
             vln_setup,
             root,
-            [*agents(vln_setup), e2e],
-            collector={"backend": backend},
+            tested,
             max_steps=60,
             pictures=0,
             videos=0,
             threads=1,
+            **where,
         )
         assert main(["run", str(recipe)]) == 0
         run = run_dir(root)
         preds = {p.name: json.loads(p.read_text()) for p in (run / "predictions").glob("*.json")}
-        out[backend] = (json.loads((run / "results.json").read_text()), preds)
-    (local_rows, local_preds), (ray_rows, ray_preds) = out["local"], out["ray"]
-    assert ray_preds == local_preds and len(ray_preds) == 4
-    assert ray_rows == local_rows
+        out[name] = (json.loads((run / "results.json").read_text()), preds)
+    (driver_rows, driver_preds), (worker_rows, worker_preds) = out["driver"], out["workers"]
+    assert worker_preds == driver_preds and len(worker_preds) == len(tested)
+    assert worker_rows == driver_rows
 
 
-def test_ray_workers_and_a_serial_env_are_one_choice():
+@pytest.mark.parametrize(
+    ("settings", "match"),
+    [
+        ({"collector": {"backend": "ray"}, "backend": "serial"}, "backend='serial'"),
+        ({"inference": "workers", "backend": "serial"}, "backend='serial'"),
+        ({"collector": {"backend": "ray"}, "inference": "driver"}, "inference='driver'"),
+        ({"inference": "gpu"}, "inference='gpu': expected one of"),
+    ],
+)
+def test_where_the_agents_run_is_one_choice(settings, match):
     from topovln.collectors import CollectorBackend
     from topovln.evaluate.vln import VLNEvalConfig
 
-    with pytest.raises(ValueError, match="choose one"):
-        VLNEvalConfig(collector=CollectorBackend(backend="ray"), backend="serial")
+    if "collector" in settings:
+        settings = {**settings, "collector": CollectorBackend(**settings["collector"])}
+    with pytest.raises(ValueError, match=match):
+        VLNEvalConfig(**settings)
+
+
+def test_auto_runs_the_agents_in_the_workers_on_the_cpu():
+    import torch
+
+    from topovln.collectors import CollectorBackend
+    from topovln.evaluate.vln import VLNEvalConfig, in_workers
+
+    cpu, gpu = torch.device("cpu"), torch.device("cuda")
+    assert in_workers(VLNEvalConfig(), cpu) and not in_workers(VLNEvalConfig(), gpu)
+    assert not in_workers(VLNEvalConfig(backend="serial"), cpu)
+    assert in_workers(VLNEvalConfig(collector=CollectorBackend(backend="ray")), gpu)
+    assert not in_workers(VLNEvalConfig(inference="driver"), cpu)

@@ -6,9 +6,12 @@ from dataclasses import replace
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from topovln.train import load_checkpoint, load_controller, train_controller
 from topovln.train.controller import DaggerConfig
+from topovln.train.dagger import DaggerSchedule, train_epochs
+from topovln.train.samples import make_buffer
 
 
 def test_a_run_killed_mid_iteration_resumes_without_losing_data(
@@ -85,3 +88,29 @@ def test_more_train_houses_than_collector_envs_is_an_error():
         replace(base, train_scenes=tuple(range(12)))
     paper = DaggerConfig.preset("paper")
     assert len(paper.train_scenes) <= paper.workers * paper.envs_per_worker
+
+
+@pytest.mark.parametrize("schedule", ["constant", "linear"])
+def test_each_training_phase_runs_at_the_scheduled_learning_rate(tmp_path, schedule):
+    learner = torch.nn.Linear(2, 1)
+    # A resumed optimiser carries the rate it last had; the schedule's rate replaces it.
+    optimiser = torch.optim.AdamW(learner.parameters(), lr=0.5)
+    seen = []
+
+    class Loss(torch.nn.Module):
+        def forward(self, batch):
+            seen.append(optimiser.param_groups[0]["lr"])
+            return TensorDict(loss=learner(batch["x"]).pow(2).mean())
+
+    buffer = make_buffer(tmp_path / "buffer", max_size=16, batch_size=4)
+    buffer.extend(TensorDict(x=torch.ones(16, 2), batch_size=[16]))
+    schedule_cfg = DaggerSchedule(lr=0.01, lr_schedule=schedule)
+    train_epochs(learner, Loss(), optimiser, buffer, epochs=2, schedule=schedule_cfg)
+    steps = 2 * 16 // 4
+    decay = [1 - s / steps for s in range(steps)] if schedule == "linear" else [1.0] * steps
+    assert seen == pytest.approx([0.01 * d for d in decay])
+
+
+def test_an_unknown_learning_rate_schedule_is_an_error():
+    with pytest.raises(ValueError, match="lr_schedule='cosine': expected one of"):
+        DaggerSchedule(lr_schedule="cosine")

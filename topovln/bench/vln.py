@@ -10,24 +10,34 @@ On ``--data``'s val_unseen split (AG maps, the cpu controller's 32 x 96 panorama
 - ``agent_over_env``: their ratio (1 would mean the policy costs nothing);
 - ``agent_keeping_outputs_steps_per_s``: the same loop when the policy's transient outputs
   (plan panoramas, C_high's logits) travel to the workers with the action, as they did before
-  ``vln_eval`` dropped them (``topovln.envs.rollout.transient_keys``).
+  ``vln_eval`` dropped them (``topovln.envs.rollout.transient_keys``);
+- ``agent_in_workers_steps_per_s``: env steps/s when each of the 2 workers runs its own copy
+  of the agent beside its env instead (``vln_eval``'s ``inference: workers``, a
+  ``MultiSyncCollector``, transient outputs dropped in the worker; one torch thread a worker),
+  after a first batch for start-up;
+- ``in_workers_over_driver``: its ratio to ``agent_steps_per_s``.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 import torch
 
 from topovln import keys
 from topovln.data.files import load_vocab
-from topovln.envs.rollout import transient_keys
+from topovln.envs.rollout import env_inputs, transient_keys
 from topovln.evaluate.vln import (
+    COLLECTOR_FRAMES_PER_WORKER,
     AgentEntry,
     EnvNeeds,
+    RemoteAgent,
     VLNEvalConfig,
     agent_bank,
+    agent_collector,
     build_agent,
+    collector_batches,
     env_config,
     make_env,
 )
@@ -53,9 +63,8 @@ def bench_vln(
     vocab = load_vocab(data)
     config = VLNEvalConfig(dataset=data, maps_cache=maps_cache, workers=WORKERS)
     entry = AgentEntry(PlannerSpec("shortest_path"), ControllerSpec("learned", controller))
-    agent = build_agent(
-        entry, AgentContext("ag", config.max_plan_nodes, len(vocab.words), vocab.digest)
-    )
+    context = AgentContext("ag", config.max_plan_nodes, len(vocab.words), vocab.digest)
+    agent = build_agent(entry, context)
     needs = EnvNeeds.of(agent)
     scenes = sorted({ep.scene_id for ep in source.episodes("val_unseen")})
     env_cfg = env_config(config, needs, "ag", "val_unseen", ())
@@ -76,7 +85,8 @@ def bench_vln(
                 _, td = env.step_and_maybe_reset(td)
             env_rate = steps * WORKERS / (time.perf_counter() - t0)
 
-            transient = transient_keys(policy, env)
+            inputs = env_inputs(env)
+            transient = transient_keys(policy, inputs)
             rates = {}
             for name, drop in (("agent", transient), ("agent_keeping_outputs", [])):
                 td = env.reset()
@@ -92,6 +102,8 @@ def bench_vln(
                     policy_ms = 1e3 * policy_s / steps
     finally:
         env.close()
+    remote = RemoteAgent(config, source.config, entry, context, env_cfg, scenes, None, inputs)
+    in_workers = in_workers_steps_per_s(remote, math.ceil(steps / COLLECTOR_FRAMES_PER_WORKER))
     return {
         "dataset": data,
         "workers": WORKERS,
@@ -102,4 +114,19 @@ def bench_vln(
         "agent_steps_per_s": round(rates["agent"], 2),
         "agent_over_env": round(rates["agent"] / env_rate, 3),
         "agent_keeping_outputs_steps_per_s": round(rates["agent_keeping_outputs"], 2),
+        "agent_in_workers_steps_per_s": round(in_workers, 2),
+        "in_workers_over_driver": round(in_workers / rates["agent"], 3),
     }
+
+
+def in_workers_steps_per_s(agent: RemoteAgent, batches: int) -> float:
+    """Env steps/s of ``batches`` collector batches, each worker running its agent copy."""
+    collector = agent_collector(agent, WORKERS)
+    try:
+        stream = collector_batches(collector)
+        next(stream)  # start-up: worker processes, shaders, the agent's panorama bank
+        t0 = time.perf_counter()
+        frames = sum(next(stream).numel() for _ in range(batches))
+        return frames / (time.perf_counter() - t0)
+    finally:
+        collector.shutdown()

@@ -61,7 +61,7 @@ def rollout_episodes(
     runs: list[EpisodeRun] = []
     count = [0] * n_envs
     live: list[dict[str, Any]] = [{} for _ in range(n_envs)]
-    transient = transient_keys(policy, env)
+    transient = transient_keys(policy, env_inputs(env))
     td = env.reset()
     for b in range(n_envs):
         live[b] = _start_run(td[b], record > 0)
@@ -128,12 +128,34 @@ def act_on(policy: TensorDictModuleBase, td, device: torch.device | None):
     return policy(td.to(device)).to(td.device or torch.device("cpu"))
 
 
-def transient_keys(policy: TensorDictModuleBase, env: EnvBase) -> list:
-    """The policy's outputs that are not env inputs (action, carried state): recomputed every
+def env_inputs(env: EnvBase) -> frozenset:
+    """The keys ``env`` reads at a step: its actions and its carried state."""
+    return frozenset(env.full_action_spec.keys(True, True)) | frozenset(
+        env.full_state_spec.keys(True, True)
+    )
+
+
+def transient_keys(policy: TensorDictModuleBase, inputs: frozenset) -> list:
+    """The policy's outputs that are not env ``inputs`` (:func:`env_inputs`): recomputed every
     step (the plan panoramas, C_high's logits), so they are dropped before the env step rather
     than copied to the workers and back (measured: 40% more steps/s, ``topovln bench vln``)."""
-    inputs = set(env.full_action_spec.keys(True, True)) | set(env.full_state_spec.keys(True, True))
     return [k for k in policy.out_keys if k not in inputs]
+
+
+class WithoutTransients(TensorDictModuleBase):
+    """``policy`` whose transient outputs (:func:`transient_keys`) are deleted once it has
+    acted: what a collector worker runs, so its frames carry only what the env and the runs
+    read."""
+
+    def __init__(self, policy: TensorDictModuleBase, inputs: frozenset):
+        super().__init__()
+        self.policy = policy
+        self.transient = transient_keys(policy, inputs)
+        self.in_keys = list(policy.in_keys)
+        self.out_keys = [k for k in policy.out_keys if k not in self.transient]
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        return self.policy(td).exclude(*self.transient, inplace=True)
 
 
 def _start_run(td, with_rgb: bool) -> dict[str, Any]:

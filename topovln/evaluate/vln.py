@@ -1,10 +1,12 @@
 """The integrated VLN evaluation (the paper's Table 3): planner + controller, instruction to STOP.
 
 Every agent (a registered planner and controller, see :mod:`topovln.policies.registry`) runs
-every episode of every (map kind, split) once through a ``ParallelEnv`` of ``VLNEnv`` workers
-(TorchRL's ``step_and_maybe_reset``; the agent's inference batched here, on ``device``), or
-with ``collector: {backend: ray}`` on Ray actors (TorchRL's ``RayCollector``: each actor builds
-its VLNEnv and the agent from the recipe's entry and runs its share), under VLN-CE's rules
+every episode of every (map kind, split) once, split between ``VLNEnv`` workers: either each
+worker process runs its own copy of the agent beside its env (``inference: workers``; TorchRL's
+``MultiSyncCollector`` locally, its ``RayCollector`` with ``collector: {backend: ray}``: each
+worker builds its VLNEnv and the agent from the recipe's entry and runs its share), or the
+agent's inference is batched here, on ``device``, over a ``ParallelEnv`` of the workers
+(``inference: driver``; TorchRL's ``step_and_maybe_reset``), under VLN-CE's rules
 (STOP or 500 actions, sliding along walls). Metrics come from the agent's dense trajectory with
 VLN-CE's definitions (goal radius 3 m, geodesic distances): SR, OS, NE, SPL, nDTW and SDTW
 (consecutive duplicate positions dropped; reference = the ``_gt.json.gz`` locations), plus the
@@ -46,6 +48,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
+from torchrl.collectors import BaseCollector
 from torchrl.envs import EnvBase, ParallelEnv, SerialEnv, Transform, TransformedEnv
 
 from topovln.collectors import CollectorBackend, next_batch, open_collector
@@ -56,7 +59,14 @@ from topovln.data.source import DatasetMaps
 from topovln.data.vlnce import world_to_vlnce
 from topovln.devices import check_device, resolve_device
 from topovln.envs import NavEnvConfig
-from topovln.envs.rollout import EpisodeRun, call_workers, collect_episodes, rollout_episodes
+from topovln.envs.rollout import (
+    EpisodeRun,
+    WithoutTransients,
+    call_workers,
+    collect_episodes,
+    env_inputs,
+    rollout_episodes,
+)
 from topovln.envs.vln import VLNEnv, VLNEnvConfig, episodes_of_worker
 from topovln.evaluate.metrics import (
     DTW_THRESHOLD,
@@ -92,7 +102,8 @@ MEANS = ("ne", "spl", "ndtw", "sdtw", "steps", "collisions", "path_length")
 MAP_LABELS = {"ag": "AG", "predefined": "Predefined"}
 # The env and plan panoramas of agents that do not say (oracles): the cpu controller's.
 DEFAULT_PANO_SIZE, DEFAULT_DEPTH_SCALE = (32, 96), 15.0
-# Frames each collector worker (Ray actor) steps per batch (an episode runs over several batches).
+INFERENCE = ("auto", "driver", "workers")
+# Frames each collector worker steps per batch (an episode runs over several batches).
 COLLECTOR_FRAMES_PER_WORKER = 64
 
 
@@ -148,12 +159,16 @@ class VLNEvalConfig:
     workers: int = 2
     """VLNEnv workers (each runs its share of the episodes)."""
     backend: Literal["parallel", "serial"] = "parallel"
-    """With the local collector: one process per worker (ParallelEnv) or all in this process
-    (SerialEnv)."""
+    """With the local collector and inference in the driver: one process per worker
+    (ParallelEnv) or all in this process (SerialEnv)."""
     collector: CollectorBackend = field(default_factory=CollectorBackend)
-    """Where the workers run: "local" (this machine, ``backend``) or "ray" (one Ray actor per
-    worker, each building its env and the agent itself and running the agent on its CPUs;
-    ``device`` is then unused)."""
+    """Where the workers run: "local" (this machine) or "ray" (one Ray actor per worker)."""
+    inference: Literal["auto", "driver", "workers"] = "auto"
+    """Where the agents run. "driver": this process, batched over every worker's observations
+    on ``device`` (one GPU serves all the envs); "workers": each worker process or Ray actor
+    builds its own copy of the agent and runs it on its CPU beside its env (TorchRL's
+    MultiSyncCollector locally), so every core works and ``device`` is unused; "auto": workers
+    on Ray or when ``device`` resolves to the CPU, the driver on a GPU."""
     pictures: int = 2
     """Episodes pictured per (agent, map, split)."""
     videos: int = 1
@@ -183,10 +198,22 @@ class VLNEvalConfig:
             raise ValueError(
                 f"VLNEvalConfig.backend={self.backend!r}: expected 'parallel' or 'serial'"
             )
-        if self.collector.backend == "ray" and self.backend == "serial":
+        if self.inference not in INFERENCE:
+            raise ValueError(
+                f"VLNEvalConfig.inference={self.inference!r}: expected one of {list(INFERENCE)}"
+            )
+        if self.collector.backend == "ray" and self.inference == "driver":
+            raise ValueError(
+                "VLNEvalConfig: inference='driver' runs the agents in this process; "
+                "collector.backend='ray' runs them on the Ray actors: choose one"
+            )
+        if self.backend == "serial" and (
+            self.collector.backend == "ray" or self.inference == "workers"
+        ):
             raise ValueError(
                 "VLNEvalConfig: backend='serial' runs the workers in this process; "
-                "collector.backend='ray' runs them on Ray actors: choose one"
+                f"collector.backend={self.collector.backend!r} with inference="
+                f"{self.inference!r} runs them in worker processes: choose one"
             )
         for name in ("max_steps", "workers", "max_plan_nodes", "bootstrap_resamples"):
             if getattr(self, name) < 1:
@@ -527,7 +554,8 @@ def _run_agents(
     episodes: Mapping[int, Episode],
 ) -> list[list[EpisodeRun]]:
     """Each agent's runs (by episode id) of ``episodes``; agents whose needs agree share one
-    batched env, restarted between them (on Ray: one collector per agent)."""
+    batched env, restarted between them (with inference in the workers: one collector per
+    agent)."""
     kind = context.map_kind
     scenes = sorted({ep.scene_id for ep in episodes.values()})
     needs = [EnvNeeds.of(a) for a in agents]
@@ -542,13 +570,13 @@ def _run_agents(
         for i in members:
             ensure_node_features(source, agents[i], [kind], scenes)
         env_cfg = env_config(config, group_needs, kind, split, tuple(episodes))
-        if config.collector.backend == "ray":
-            n = episode_count(env_cfg, source.config)
-            shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
+        if in_workers(config, device):
             for i in members:
                 state = agents[i].policy.state if agents[i].policy is not None else None
+                n, inputs = probe_env(env_cfg, source.config, state)
+                shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
                 remote = RemoteAgent(
-                    config, source.config, entries[i], context, env_cfg, scenes, state
+                    config, source.config, entries[i], context, env_cfg, scenes, state, inputs
                 )
                 runs = collector_runs(remote, shares, record)
                 out[i] = sorted(runs, key=lambda r: r.episode_id)
@@ -575,9 +603,11 @@ def _run_agents(
 
 @dataclass(frozen=True)
 class RemoteAgent:
-    """What a Ray worker needs to build its env and the agent itself (no module or map crosses
-    the network): the recipe, the dataset's build config, the agent's entry and context, and
-    the env transform that carries an end-to-end agent's recurrent state (None: none)."""
+    """What a worker process or Ray actor needs to build its env and the agent itself (no
+    module or map crosses to it): the recipe, the dataset's build config, the agent's entry
+    and context, the env transform that carries an end-to-end agent's recurrent state (None:
+    none) and the keys the env reads at a step (the policy's other outputs are dropped in the
+    worker; None: all kept)."""
 
     config: VLNEvalConfig
     dataset: DatasetConfig
@@ -586,10 +616,11 @@ class RemoteAgent:
     env_config: VLNEnvConfig
     scenes: Sequence[str]
     state: Transform | None = None
+    env_inputs: frozenset | None = None
 
     def make_env(self, worker: int, workers: int) -> EnvBase:
         """Worker ``worker``'s VLNEnv (its episode share) with the agent's state carrier, batched
-        [1] as the policies expect (in the actor's process: a ``SerialEnv``)."""
+        [1] as the policies expect (in the worker's process: a ``SerialEnv``)."""
         env = make_env(
             self.env_config, self.dataset, 1, "serial", first_worker=worker, workers=workers
         )
@@ -604,16 +635,29 @@ class RemoteAgent:
         agent = build_agent(self.entry, self.context)
         source = DatasetMaps(self.config.dataset, self.dataset, self.config.maps_cache)
         kind, scenes = self.context.map_kind, self.scenes
-        return agent.build_policy(
+        policy = agent.build_policy(
             functools.partial(agent_bank, source, agent, kind, scenes, self.env_config)
         )
+        return policy if self.env_inputs is None else WithoutTransients(policy, self.env_inputs)
 
 
-def episode_count(config: VLNEnvConfig, dataset: DatasetConfig) -> int:
-    """How many episodes the VLNEnv workers of ``config`` share (those with a usable plan)."""
+def in_workers(config: VLNEvalConfig, device: torch.device) -> bool:
+    """Whether the agents run in the worker processes (``config.inference``) or in this one."""
+    if config.inference == "auto":
+        on_cpu = config.backend == "parallel" and device.type == "cpu"
+        return config.collector.backend == "ray" or on_cpu
+    return config.inference == "workers"
+
+
+def probe_env(
+    config: VLNEnvConfig, dataset: DatasetConfig, state: Transform | None = None
+) -> tuple[int, frozenset]:
+    """How many episodes the VLNEnv workers of ``config`` share (those with a usable plan), and
+    the keys their env (with the agent's ``state`` carrier) reads at a step."""
     probe = VLNEnv(config, dataset)
     try:
-        return probe.num_episodes()
+        env = TransformedEnv(probe, state.clone()) if state is not None else probe
+        return probe.num_episodes(), env_inputs(env)
     finally:
         probe.close()
 
@@ -624,8 +668,17 @@ def collector_runs(agent: RemoteAgent, shares: Sequence[int], record: int = 0) -
     ``w`` runs its first ``shares[w]`` episodes (with :func:`episodes_of_worker`'s shares,
     every episode once), its frames cut into runs here; the first ``record`` runs of each
     worker keep their panoramas."""
-    workers = len(shares)
-    collector = open_collector(
+    collector = agent_collector(agent, len(shares))
+    try:
+        return collect_episodes(collector_batches(collector), shares, record)
+    finally:
+        collector.shutdown()
+
+
+def agent_collector(agent: RemoteAgent, workers: int) -> BaseCollector:
+    """A collector on ``agent.config.collector`` whose ``workers`` workers each build their
+    env share and the agent, ``COLLECTOR_FRAMES_PER_WORKER`` frames a worker a batch."""
+    return open_collector(
         agent.config.collector,
         [functools.partial(agent.make_env, w, workers) for w in range(workers)],
         None,
@@ -633,13 +686,10 @@ def collector_runs(agent: RemoteAgent, shares: Sequence[int], record: int = 0) -
         workers * COLLECTOR_FRAMES_PER_WORKER,
         next_obs=True,
     )
-    try:
-        return collect_episodes(_batches(collector), shares, record)
-    finally:
-        collector.shutdown()
 
 
-def _batches(collector) -> Iterator[TensorDictBase]:
+def collector_batches(collector: BaseCollector) -> Iterator[TensorDictBase]:
+    """The collector's batches (a lost worker raises ``CollectorWorkerLost``)."""
     batches = iter(collector)
     while True:
         yield next_batch(batches)

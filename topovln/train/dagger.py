@@ -13,7 +13,8 @@ Iteration ``i`` (0 = the offline stage):
    of everything aggregated so far (``topovln.train.samples.aggregate``), so every iteration,
    the offline expert data included, keeps its share.
 3. ``offline_epochs`` (i = 0) or ``epochs`` epochs of AdamW on the whole aggregated buffer
-   (``DaggerTask.loss``).
+   (``DaggerTask.loss``), at ``lr`` throughout or decayed linearly over each phase
+   (``lr_schedule``).
 4. The task's evaluation (``DaggerTask.evaluate``), then a checkpoint.
 
 A collector worker that dies (a Ray actor killed, its node lost) stops the run with one line
@@ -64,6 +65,7 @@ from topovln.train.checkpoint import BUFFER, CHECKPOINT, load_checkpoint, save_c
 from topovln.train.samples import aggregate, make_buffer
 
 log = logging.getLogger(__name__)
+LR_SCHEDULES = ("constant", "linear")
 RESERVOIR_STREAM = 17  # the reservoir's draws: seeded by (run seed, iteration, this)
 
 
@@ -87,6 +89,11 @@ class DaggerSchedule:
     """Training batch size (samples)."""
     lr: float = 1e-3
     """AdamW learning rate."""
+    lr_schedule: str = "constant"
+    """The learning rate within each training phase (the offline epochs, each iteration's
+    epochs): "constant" (``lr`` throughout) or "linear" (``lr`` decayed linearly towards 0 over
+    the phase's steps, back at ``lr`` for the next phase, so every iteration's model, the
+    evaluated and exported one, ends annealed)."""
     weight_decay: float = 1e-4
     """AdamW weight decay."""
     buffer_size: int = 48_000
@@ -116,6 +123,10 @@ class DaggerSchedule:
         check_device(self)
         if not 0 < self.beta_decay <= 1:
             raise ValueError(f"{name}.beta_decay={self.beta_decay!r}: must be in (0, 1]")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(
+                f"{name}.lr_schedule={self.lr_schedule!r}: expected one of {list(LR_SCHEDULES)}"
+            )
         if not self.lr > 0 or self.weight_decay < 0:
             raise ValueError(
                 f"{name}: lr={self.lr!r} must be > 0 and weight_decay={self.weight_decay!r} >= 0"
@@ -279,7 +290,7 @@ def run_dagger(
         for iteration in range(start, config.iterations + 1):
             epochs = config.offline_epochs if iteration == 0 else config.epochs
             if not main:  # train on rank 0's batches; it collects, evaluates and saves
-                train_epochs(learner, net, optimiser, None, epochs)
+                train_epochs(learner, net, optimiser, None, epochs, config)
                 distributed.gather(_rng_states(generator))
                 continue
             record: dict[str, float] = {"iteration": iteration, "beta": config.beta(iteration)}
@@ -319,7 +330,7 @@ def run_dagger(
 
             # Train on the whole aggregated buffer.
             t0 = time.perf_counter()
-            record.update(train_epochs(learner, net, optimiser, buffer, epochs))
+            record.update(train_epochs(learner, net, optimiser, buffer, epochs, config))
             if learner is not model:
                 model.load_state_dict(learner.state_dict())
             record.update(train_s=time.perf_counter() - t0)
@@ -399,10 +410,12 @@ def train_epochs(
     optimiser: torch.optim.Optimizer,
     buffer: ReplayBuffer | None,
     epochs: int,
+    schedule: DaggerSchedule,
 ) -> dict[str, float]:
-    """``epochs`` passes over the buffer; mean losses and metrics, and samples/s. Under
-    torchrun, rank 0 holds the buffer (the others pass None) and broadcasts each batch; every
-    rank trains on its share and the metrics are averaged over the ranks."""
+    """``epochs`` passes over the buffer at ``schedule``'s learning rate; mean losses and
+    metrics, and samples/s. Under torchrun, rank 0 holds the buffer (the others pass None) and
+    broadcasts each batch; every rank trains on its share and the metrics are averaged over the
+    ranks."""
     learner.train()
     device = next(learner.parameters()).device
     steps = epochs * (len(buffer) // buffer.batch_size) if buffer is not None else 0
@@ -410,7 +423,11 @@ def train_epochs(
     world = distributed.world_size()
     sums: dict[str, float] = {}
     samples, t0 = 0, time.perf_counter()
-    for _ in range(steps):
+    for step in range(steps):
+        # Set every step (a resumed optimiser's state carries the rate it last had).
+        decay = 1.0 - step / steps if schedule.lr_schedule == "linear" else 1.0
+        for group in optimiser.param_groups:
+            group["lr"] = schedule.lr * decay
         batch = distributed.broadcast(buffer.sample() if buffer is not None else None)
         samples += len(batch)
         if world > 1:
