@@ -1,7 +1,8 @@
 # Train the hierarchical controller's C_high: offline expert stage, then online DAgger (beta = 0.75^i),
 # in the R2R-scale benchmark's 61 train houses (seeds 0-60, one collector env each).
-#   topovln run recipes/controller_dagger.yaml                       # cpu preset, ~30 min on 2 cores
+#   topovln run recipes/controller_dagger.yaml                       # cpu preset, ~75 min on 2 cores
 #   topovln run recipes/controller_dagger.yaml resume=runs/controller_dagger-<time>   # continue a run
+#   ... resume=runs/controller_dagger-<time> iterations=5 lr_schedule=linear   # one more, annealed
 job: controller_dagger
 name: controller_dagger
 preset: cpu
@@ -23,6 +24,7 @@ offline_epochs: 4
 epochs: 1
 batch_size: 64
 lr: 0.001
+lr_schedule: constant               # or linear: each phase decays lr towards 0 (README: Table 2)
 buffer_size: 48000
 eval_episodes: 3
 torch_threads: 1
