@@ -40,5 +40,6 @@ splits: [val_seen, val_unseen]
 workers: 2
 pictures: 2
 videos: 1
-threads: 1          # the policy's torch threads: one leaves the other core to the env workers
+threads: 1          # the policy's torch threads (each worker's, with the agents in the workers)
+inference: auto     # workers: each env worker runs its agent copy (auto on the CPU); driver: batched here (auto on a GPU)
 collector: {backend: local}   # or ray: one Ray actor per worker (see README "Collection on Ray")
