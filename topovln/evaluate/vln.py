@@ -571,12 +571,13 @@ def _run_agents(
             ensure_node_features(source, agents[i], [kind], scenes)
         env_cfg = env_config(config, group_needs, kind, split, tuple(episodes))
         if in_workers(config, device):
-            for i in members:
-                state = agents[i].policy.state if agents[i].policy is not None else None
-                n, inputs = probe_env(env_cfg, source.config, state)
-                shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
+            policies = [agents[i].policy for i in members]
+            states = [p.state if p is not None else None for p in policies]
+            n, inputs = probe_env(env_cfg, source.config, states)
+            shares = [episodes_of_worker(n, w, workers) for w in range(workers)]
+            for i, state, reads in zip(members, states, inputs, strict=True):
                 remote = RemoteAgent(
-                    config, source.config, entries[i], context, env_cfg, scenes, state, inputs
+                    config, source.config, entries[i], context, env_cfg, scenes, state, reads
                 )
                 runs = collector_runs(remote, shares, record)
                 out[i] = sorted(runs, key=lambda r: r.episode_id)
@@ -650,14 +651,17 @@ def in_workers(config: VLNEvalConfig, device: torch.device) -> bool:
 
 
 def probe_env(
-    config: VLNEnvConfig, dataset: DatasetConfig, state: Transform | None = None
-) -> tuple[int, frozenset]:
+    config: VLNEnvConfig, dataset: DatasetConfig, states: Sequence[Transform | None]
+) -> tuple[int, list[frozenset]]:
     """How many episodes the VLNEnv workers of ``config`` share (those with a usable plan), and
-    the keys their env (with the agent's ``state`` carrier) reads at a step."""
+    for each agent's ``states`` carrier (None: none) the keys its env reads at a step; one
+    probe env for them all."""
     probe = VLNEnv(config, dataset)
     try:
-        env = TransformedEnv(probe, state.clone()) if state is not None else probe
-        return probe.num_episodes(), env_inputs(env)
+        inputs = [
+            env_inputs(TransformedEnv(probe, s.clone()) if s is not None else probe) for s in states
+        ]
+        return probe.num_episodes(), inputs
     finally:
         probe.close()
 
