@@ -27,6 +27,8 @@ lr: 0.001
 lr_schedule: constant               # or linear: each phase decays lr towards 0 (README: Table 2)
 buffer_size: 48000
 eval_episodes: 3
+heldout_scenes: [10000, 10001, 10002, 10003]   # val_unseen houses: C_high's accuracy there, each iteration
+heldout_samples: 3000
 torch_threads: 1
 env:
   maps_dir: cache/maps

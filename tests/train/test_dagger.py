@@ -8,9 +8,11 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from topovln.modules.controller import HighLevelController
 from topovln.train import load_checkpoint, load_controller, train_controller
-from topovln.train.controller import DaggerConfig
+from topovln.train.controller import ControllerTask, DaggerConfig, accuracy, expert_samples
 from topovln.train.dagger import DaggerSchedule, train_epochs
+from topovln.train.panoramas import PanoramaTable
 from topovln.train.samples import make_buffer
 
 
@@ -48,8 +50,13 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(
     assert shares["buffer_share_it0"] == pytest.approx(float((its == 0).float().mean()))
     intact = (before["iteration"] == 0) & (its[: cfg.offline_samples] == 0)
     assert intact.any()
-    for key in ("phi", "rho", ("o_curr", "rgb"), ("o_k", "depth")):
+    for key in ("phi", "rho", ("o_curr", "rgb"), "o_k_row"):
         assert torch.equal(after[: cfg.offline_samples][intact][key], before[intact][key])
+    # Every sample's plan panoramas are in the table, each stored once.
+    table = PanoramaTable(tmp_path / "buffer" / "panoramas")
+    rows = torch.cat([after["o_prev_row"], after["o_k_row"]])
+    assert int(rows.max()) < len(table) == result.history[1]["panorama_rows"]
+    assert len(table) < len(after)  # fewer rows than samples, let alone 2 a sample
     assert load_checkpoint(tmp_path)["iteration"] == 2
 
     record = result.history[1]
@@ -67,13 +74,40 @@ def test_a_run_killed_mid_iteration_resumes_without_losing_data(
         "eval_success_predefined",
         "buffer_len",
         "sample_bytes",
+        "panorama_bytes",
     ):
         assert key in record, key
     assert record["samples"] == cfg.samples_per_iteration
+    assert record["sample_bytes"] < record["stored_bytes_per_sample"] < 2 * record["sample_bytes"]
     config, c_high = load_controller(result.model_path)
     assert config == cfg.controller and not c_high.training
     # Nothing left to do: a finished run resumes to no further iteration.
     assert train_controller(cfg, tmp_path, seed=0).history == result.history
+
+
+def test_heldout_houses_are_scored_on_the_same_expert_samples(tiny_dagger):
+    # House 3's maps are built for the session; here it is the held-out house.
+    cfg = replace(tiny_dagger, train_scenes=(4,), heldout_scenes=(3,), heldout_samples=24)
+    task, model = ControllerTask(cfg), HighLevelController(cfg.controller).eval()
+    try:
+        record = task.evaluate(model, seed=7)
+    finally:
+        task.close()
+    first = expert_samples(cfg, (3,), 24, seed=7)
+    again = expert_samples(cfg, (3,), 24, seed=7)
+    assert len(first) == 24 and (first["scene"] == 3).all() and (first["phi"] >= 0).all()
+    for key in ("phi", "rho", ("o_prev", "rgb"), ("o_k", "depth"), ("o_curr", "rgb")):
+        assert torch.equal(first[key], again[key]), key
+    assert record["heldout_phi_accuracy"] == accuracy(model, first, "x")["x_phi_accuracy"]
+    assert 0 <= record["heldout_phi_accuracy"] <= record["heldout_phi_within1"] <= 1
+    with pytest.raises(ValueError, match=r"houses \[3\] are also train_scenes"):
+        replace(tiny_dagger, heldout_scenes=(3, 5))
+
+
+def test_a_buffer_with_inline_plan_panoramas_is_refused(tiny_dagger, tmp_path):
+    (tmp_path / "buffer" / "storage" / "o_prev").mkdir(parents=True)  # the earlier format
+    with pytest.raises(ValueError, match="plan panoramas inline.*start a new run"):
+        train_controller(tiny_dagger, tmp_path, seed=0)
 
 
 def test_an_unknown_device_is_an_error(tiny_dagger):

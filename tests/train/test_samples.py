@@ -11,6 +11,7 @@ from topovln import keys
 from topovln.envs.plan_follow import EXPERT_K, EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
 from topovln.modules.controller import HighLevelController
 from topovln.train.collection import build_collection_policy, worker_scenes
+from topovln.train.panoramas import PanoramaTable
 from topovln.train.samples import (
     TRAJ_IDS,
     aggregate,
@@ -48,10 +49,16 @@ def frames(subgoal: list[int], phi: list[int]) -> TensorDict:
     return td.reshape(2, n // 2)
 
 
-def test_samples_hold_the_triple_the_labels_refer_to():
-    s = frames_to_samples(frames(subgoal=[1, 3, 2, 4], phi=[5, -1, 7, 9]), SCALE, iteration=2)
+@pytest.fixture
+def table(tmp_path):
+    return PanoramaTable(tmp_path / "panoramas")
+
+
+def test_samples_hold_the_triple_the_labels_refer_to(table):
+    s = frames_to_samples(frames([1, 3, 2, 4], [5, -1, 7, 9]), SCALE, iteration=2, panoramas=table)
     assert len(s) == 3  # the finished-plan frame (phi = -1) has no label
-    o_prev, o_curr, o_k, phi, rho = sample_inputs(s)
+    assert len(table) == 6  # six distinct plan panoramas, stored once each
+    o_prev, o_curr, o_k, phi, rho = sample_inputs(table.resolve(s))
     # Frames 0, 2, 3 (envs 0, 2, 3) with subgoals 1, 2, 4: o_prev = node k - 1, o_k = node k.
     expected_prev = torch.tensor([0, 20 + 1, 30 + 3]) / 255.0
     expected_k = torch.tensor([1, 20 + 2, 30 + 4]) / 255.0
@@ -69,7 +76,45 @@ def test_samples_hold_the_triple_the_labels_refer_to():
     )
 
 
-def test_repeated_states_are_dropped():
+def test_a_plan_panorama_is_stored_once_for_all_its_samples(table):
+    td = frames([1, 2, 3, 4], [1, 2, 3, 4])
+    td[keys.PLAN_PANO] = td[keys.PLAN_PANO][:1, :1].expand_as(td[keys.PLAN_PANO]).clone()
+    s = frames_to_samples(td, SCALE, 0, table)  # one plan (nodes 0-4) in every env
+    assert len(table) == 5
+    assert s["o_prev_row"].tolist() == [0, 1, 2, 3] and s["o_k_row"].tolist() == [1, 2, 3, 4]
+    again = frames_to_samples(td, SCALE, 1, table)  # a later batch over the same plan
+    assert len(table) == 5 and torch.equal(again["o_k_row"], s["o_k_row"])
+    assert s["o_curr"].batch_size == (4,)
+
+
+def test_the_panorama_table_reopens_grows_and_checks_its_rows(tmp_path):
+    def panos(values: list[int]) -> TensorDict:
+        v = torch.tensor(values)[:, None, None, None]
+        return TensorDict(
+            rgb=v.expand(len(values), H, W, 3).to(torch.uint8),
+            depth=(v.expand(len(values), H, W, 1) / 7).to(torch.float16),
+            batch_size=[len(values)],
+        )
+
+    table = PanoramaTable(tmp_path / "t", chunk_rows=2)  # chunks of two rows: three of them
+    assert table.add(panos([5, 6, 5, 7, 8])).tolist() == [0, 1, 0, 2, 3]
+    reopened = PanoramaTable(tmp_path / "t")
+    assert len(reopened) == 4 and reopened.chunk_rows == 2
+    assert reopened.add(panos([8, 9])).tolist() == [3, 4]
+    got = reopened.get(torch.tensor([[4, 0], [2, 3]]))
+    assert got.batch_size == (2, 2)
+    assert got["rgb"][:, :, 0, 0, 0].tolist() == [[9, 5], [7, 8]]
+    assert torch.equal(got["depth"][0, 0], panos([9])["depth"][0])
+    with pytest.raises(IndexError, match="rows 0..5 asked, the table holds 5"):
+        reopened.get(torch.tensor([0, 5]))
+    with pytest.raises(ValueError, match="expected a TensorDict"):
+        reopened.add(TensorDict(rgb=torch.zeros(1, H, W, 3), batch_size=[1]))
+    (tmp_path / "t" / "rows.json").write_text("{}")
+    with pytest.raises(ValueError, match="rows.json: not a panorama table"):
+        PanoramaTable(tmp_path / "t")
+
+
+def test_repeated_states_are_dropped(table):
     td = frames(subgoal=[1, 1, 1, 2, 2, 2], phi=[1, 2, 3, 4, 5, 6])  # [2, 3]: time last
     td[keys.STATE_POSITION][0, 1] = td[keys.STATE_POSITION][0, 0]  # a turn: repeat
     td[keys.STATE_POSITION][1, 1] = td[keys.STATE_POSITION][1, 0]
@@ -77,18 +122,24 @@ def test_repeated_states_are_dropped():
     td[keys.STATE_POSITION][0, 2] = td[keys.STATE_POSITION][0, 1]
     td[TRAJ_IDS][0, 2] = 1  # ...but a new episode: a new sample
     assert repeats(td).tolist() == [[False, True, False], [False, False, False]]
-    assert frames_to_samples(td, SCALE, 0)["phi"].tolist() == [1, 3, 4, 5, 6]
+    assert frames_to_samples(td, SCALE, 0, table)["phi"].tolist() == [1, 3, 4, 5, 6]
 
 
-def test_buffer_survives_dump_and_load_and_overwrites_the_oldest(tmp_path):
-    samples = frames_to_samples(frames([1, 2, 3, 4], [1, 2, 3, 4]), SCALE, iteration=0)
-    buffer = make_buffer(tmp_path / "buffer", max_size=6, batch_size=2)
+def test_buffer_survives_dump_and_load_and_overwrites_the_oldest(tmp_path, table):
+    samples = frames_to_samples(frames([1, 2, 3, 4], [1, 2, 3, 4]), SCALE, 0, table)
+    buffer = make_buffer(tmp_path / "buffer", max_size=6, batch_size=2, transform=table.resolve)
     buffer.extend(samples)
     buffer.dumps(tmp_path / "buffer")
-    again = make_buffer(tmp_path / "buffer", max_size=6, batch_size=2)
+    again = make_buffer(tmp_path / "buffer", max_size=6, batch_size=2, transform=table.resolve)
     again.loads(tmp_path / "buffer")
     assert len(again) == 4 and torch.equal(again.storage[:4]["phi"], samples["phi"])
-    again.extend(frames_to_samples(frames([1, 1, 1, 1], [9, 9, 9, 9]), SCALE, iteration=1))
+    drawn = again.sample()  # whole samples: the plan panoramas looked up
+    o_prev, _, o_k, phi, _ = sample_inputs(drawn)
+    whole = sample_inputs(table.resolve(samples))
+    for i, p in enumerate(phi.tolist()):
+        j = samples["phi"].tolist().index(p)
+        assert torch.equal(o_prev[i], whole[0][j]) and torch.equal(o_k[i], whole[2][j])
+    again.extend(frames_to_samples(frames([1, 1, 1, 1], [9, 9, 9, 9]), SCALE, 1, table))
     assert len(again) == 6
     assert again.storage[:6]["phi"].tolist() == [9, 9, 3, 4, 9, 9]
     with pytest.raises(ValueError, match="max_size=0"):

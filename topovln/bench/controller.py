@@ -1,11 +1,14 @@
 """``topovln bench controller``: DAgger collection frames/s with 1 and 2 collector workers and
-C_high training samples/s, all measured in one run on the preset's sizes.
+C_high training samples/s, all measured in one run on the preset's sizes, and what a sample
+takes on disk.
 
 Collection runs the real collection policy (controller + DAgger mixing at beta 0.5, fresh
 C_high weights) in ``PlanFollowEnv`` with expert labels, through ``MultiSyncCollector``; the
 first batch of each collector (process start, shader compilation, first resets) is timed
 separately as ``startup_s``. Training runs ``ControllerLoss`` + AdamW on samples made from the
-collected frames; ``sample_bytes`` is what one of them takes in the replay buffer.
+collected frames; ``sample_bytes`` is what one of them takes in the replay buffer,
+``stored_bytes_per_sample`` that plus its share of the plan panoramas' table (rows written once
+each), ``inline_bytes_per_sample`` what it would take with o_prev and o_k in the sample.
 """
 
 from __future__ import annotations
@@ -13,14 +16,17 @@ from __future__ import annotations
 import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import torch
+from tensordict import TensorDictBase
 from torch import nn
 
 from topovln.collectors import send_weights
 from topovln.modules.controller import ControllerLoss, HighLevelController
 from topovln.train.collection import build_collection_policy, make_collector
 from topovln.train.controller import DaggerConfig
+from topovln.train.panoramas import PanoramaTable
 from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 from topovln.world import generate_house, scene_id
 
@@ -65,6 +71,23 @@ def bench_controller(
         "pano": [base.controller.pano_height, base.controller.pano_width],
         "envs_per_worker": base.envs_per_worker,
     }
+    with tempfile.TemporaryDirectory() as tmp:
+        table = PanoramaTable(Path(tmp) / "panoramas")
+        samples = _collect(base, policy, scene_seed, seed, batches, table, out)
+        out.update(_train_rate(base, samples, train_steps, table, Path(tmp) / "buffer"))
+    return out
+
+
+def _collect(
+    base: DaggerConfig,
+    policy: nn.Module,
+    scene_seed: int,
+    seed: int,
+    batches: int,
+    table: PanoramaTable,
+    out: dict,
+) -> TensorDictBase:
+    """Collect with 1 and 2 workers (rates into ``out``); the samples of both."""
     frames = []
     for workers in (1, 2):
         cfg = at_workers(base, workers, scene_seed)
@@ -79,39 +102,48 @@ def bench_controller(
             for _ in range(batches):
                 batch = next(it)
                 n += batch.numel()
-                frames.append(frames_to_samples(batch, base.env.depth_scale, 0))
+                frames.append(frames_to_samples(batch, base.env.depth_scale, 0, table))
             out[f"collect_fps_{workers}w"] = round(n / (time.perf_counter() - t0), 2)
         finally:
             collector.shutdown()
     out["collect_speedup_2w"] = round(out["collect_fps_2w"] / out["collect_fps_1w"], 3)
-    out.update(_train_rate(base, torch.cat(frames), train_steps))
-    return out
+    return torch.cat(frames)
 
 
-def _train_rate(cfg: DaggerConfig, samples, steps: int) -> dict:
+def _train_rate(
+    cfg: DaggerConfig, samples: TensorDictBase, steps: int, table: PanoramaTable, path: Path
+) -> dict:
     torch.set_num_threads(cfg.torch_threads)
     c_high = HighLevelController(cfg.controller)
     loss_fn = ControllerLoss(c_high, cfg.controller)
     optimiser = torch.optim.AdamW(c_high.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    with tempfile.TemporaryDirectory() as tmp:
-        buffer = make_buffer(tmp, len(samples), min(cfg.batch_size, len(samples)))
-        buffer.extend(samples)
+    buffer = make_buffer(
+        path, len(samples), min(cfg.batch_size, len(samples)), transform=table.resolve
+    )
+    buffer.extend(samples)
 
-        def step() -> None:
-            out = loss_fn(*sample_inputs(buffer.sample()))
-            optimiser.zero_grad(set_to_none=True)
-            out["loss"].backward()
-            optimiser.step()
+    def step() -> None:
+        out = loss_fn(*sample_inputs(buffer.sample()))
+        optimiser.zero_grad(set_to_none=True)
+        out["loss"].backward()
+        optimiser.step()
 
-        step()  # warm-up
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            step()
-        elapsed = time.perf_counter() - t0
+    step()  # warm-up
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    elapsed = time.perf_counter() - t0
+    sample_bytes = int(samples[:1].bytes())
+    inline = sample_bytes + 2 * table.row_bytes  # o_prev and o_k in every sample
+    stored = sample_bytes + len(table) * table.row_bytes / len(samples)
     return {
         "train_samples_per_s": round(steps * buffer.batch_size / elapsed, 2),
         "train_batch_size": buffer.batch_size,
         "train_threads": cfg.torch_threads,
         "samples_collected": len(samples),
-        "sample_bytes": int(samples[:1].bytes()),
+        "sample_bytes": sample_bytes,
+        "panorama_rows": len(table),
+        "stored_bytes_per_sample": round(stored, 1),
+        "inline_bytes_per_sample": inline,
+        "stored_over_inline": round(stored / inline, 3),
     }

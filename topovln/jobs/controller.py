@@ -30,7 +30,8 @@ def run_controller_dagger(recipe: Recipe[ControllerDaggerJob], run: Run) -> dict
     start = time.perf_counter()
     store = cfg.env.map_store()
     with main_first():  # under torchrun rank 0 builds the maps, the others read them
-        for seed in progress(sorted(set(cfg.train_scenes) | set(cfg.eval_scenes)), desc="maps"):
+        houses = set(cfg.train_scenes) | set(cfg.eval_scenes) | set(cfg.heldout_scenes)
+        for seed in progress(sorted(houses), desc="maps"):
             store.get(generate_house(seed), scene_id(seed), cfg.env.maps_seed)
     maps_s = time.perf_counter() - start
 
@@ -53,6 +54,7 @@ def run_controller_dagger(recipe: Recipe[ControllerDaggerJob], run: Run) -> dict
         "final_eval_success": last["eval_success"],
         "best_eval_success": max(r["eval_success"] for r in history),
         "final_fresh_phi_accuracy": last.get("fresh_phi_accuracy", float("nan")),
+        "final_heldout_phi_accuracy": last.get("heldout_phi_accuracy", float("nan")),
         "maps_minutes": maps_s / 60,
         "minutes": (time.perf_counter() - start) / 60,
     }

@@ -3,8 +3,9 @@
 ``<state_dir>/checkpoint.pt`` (torch, written atomically) holds the model, optimiser, loss RNG,
 torch RNG, iteration history and the buffer's length and write count; the samples themselves
 stay in ``<state_dir>/buffer`` (the replay buffer's memmap storage, whose metadata
-``buffer.dumps`` rewrites first). ``<state_dir>/controller.pt`` holds what evaluation needs: the
-controller config and the C_high weights (``topovln.modules.controller.checkpoint``).
+``buffer.dumps`` rewrites first; C_high's plan panoramas in ``<state_dir>/buffer/panoramas``).
+``<state_dir>/controller.pt`` holds what evaluation needs: the controller config and the C_high
+weights (``topovln.modules.controller.checkpoint``).
 
 Example:
     >>> cfg, c_high = load_controller("runs/controller_dagger-.../controller.pt")
@@ -24,6 +25,7 @@ from topovln.modules.controller.checkpoint import load_controller, save_controll
 __all__ = [
     "BUFFER",
     "CHECKPOINT",
+    "PANORAMAS",
     "CONTROLLER",
     "load_checkpoint",
     "load_controller",
@@ -34,6 +36,7 @@ __all__ = [
 CHECKPOINT = "checkpoint.pt"
 CONTROLLER = "controller.pt"
 BUFFER = "buffer"
+PANORAMAS = "panoramas"  # C_high's plan panoramas, under BUFFER (topovln.train.panoramas)
 
 
 def save_checkpoint(state_dir: Path, state: dict[str, Any], buffer: ReplayBuffer) -> Path:

@@ -15,14 +15,16 @@ Example:
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torch import nn
+from torchrl.data import ReplayBuffer
 
 from topovln.collectors import CollectorBackend, check_workers, send_weights
 from topovln.envs import NavEnvConfig
@@ -31,11 +33,12 @@ from topovln.errors import require_at_least
 from topovln.modules.controller import ControllerConfig, ControllerLoss, HighLevelController
 from topovln.policies import build_controller_policy
 from topovln.sim import PanoramaConfig, SimConfig
-from topovln.train.checkpoint import CONTROLLER, save_controller
+from topovln.train.checkpoint import CONTROLLER, PANORAMAS, save_controller
 from topovln.train.collection import build_collection_policy, make_collector, task_envs
 from topovln.train.dagger import DaggerSchedule, DaggerTask, TrainResult, run_dagger
+from topovln.train.panoramas import PanoramaTable
 from topovln.train.rollouts import EpisodeResult, run_episodes
-from topovln.train.samples import frames_to_samples, sample_inputs
+from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 from topovln.world.geometry import N_SECTORS
 
 
@@ -44,7 +47,8 @@ class DaggerConfig(DaggerSchedule):
     """Everything a DAgger run of the controller needs; ``DaggerConfig.preset("cpu"|"paper")``.
     The schedule fields (``DaggerSchedule``) count C_high samples: the cpu preset collects ~24k
     offline samples and 6k per iteration (paper: 2M and 100k), its buffer holds 48k (about
-    46 kB a sample at 32 x 96 panoramas)."""
+    15 kB a sample at 32 x 96 panoramas, plus the plan panoramas stored once each: see
+    ``topovln.train.panoramas``)."""
 
     controller: ControllerConfig = field(default_factory=lambda: ControllerConfig.preset("cpu"))
     """C_high architecture, loss weights, bias and localisation threshold."""
@@ -64,6 +68,14 @@ class DaggerConfig(DaggerSchedule):
     """Frames per collector batch, over all workers."""
     eval_episodes: int = 3
     """Episodes per (house, task kind) of the per-iteration evaluation."""
+    heldout_scenes: tuple[int, ...] = ()
+    """Houses never trained on (say val_unseen's): every iteration records C_high's accuracy on
+    ``heldout_samples`` expert samples collected once in them (``heldout_phi_accuracy``,
+    ``heldout_phi_within1``, ``heldout_rho_abs_error``), whether it localises beyond the train
+    houses. Empty: not measured."""
+    heldout_samples: int = 2000
+    """Expert samples of the held-out measure (drawn with the run's seed: every iteration, and a
+    resumed run, scores the same ones)."""
     collector: CollectorBackend = field(default_factory=CollectorBackend)
     """Where the collector workers run: this machine's processes or a Ray cluster."""
 
@@ -93,7 +105,15 @@ class DaggerConfig(DaggerSchedule):
                 "workers or envs_per_worker, or list fewer houses"
             )
         require_at_least(self, 0, "workers")
-        require_at_least(self, 1, "envs_per_worker", "frames_per_batch", "eval_episodes")
+        require_at_least(
+            self, 1, "envs_per_worker", "frames_per_batch", "eval_episodes", "heldout_samples"
+        )
+        trained = sorted(set(self.heldout_scenes) & set(self.train_scenes))
+        if trained:
+            raise ValueError(
+                f"DaggerConfig.heldout_scenes: houses {trained} are also train_scenes; held-out "
+                "houses must be ones C_high never trains in"
+            )
         if self.frames_per_batch % max(self.workers, 1):
             raise ValueError(
                 f"DaggerConfig.frames_per_batch={self.frames_per_batch} must be divisible by "
@@ -105,8 +125,9 @@ class DaggerConfig(DaggerSchedule):
         """ "cpu": 32 x 96 panoramas, six houses, ~24k offline samples and three DAgger
         iterations, sized for two CPU cores (< 45 min); the buffer holds every sample. "paper":
         the paper's C_high, 144 x 576 panoramas, 2M offline samples and 10 x 100k aggregated
-        (about 1.2 MB a sample on disk: size buffer_size to the disk); its 500k slots keep a
-        uniform reservoir of the 3M (the offline expert data about two thirds of it)."""
+        (about 0.42 MB a sample on disk besides the plan panoramas: size buffer_size to the
+        disk); its 500k slots keep a uniform reservoir of the 3M (the offline expert data about
+        two thirds of it)."""
         # A blocked FORWARD slides along the obstacle, as in VLN-CE (Habitat's allow_sliding).
         # Without it a blocked step leaves the observation unchanged, so a deterministic
         # controller repeats it until the step limit (measured: ~230 of 260 steps collisions).
@@ -152,6 +173,34 @@ class ControllerTask(DaggerTask):
         self.config = self.schedule = config
         self._collector_parts: tuple | None = None
         self._evaluation = None
+        self._heldout: TensorDictBase | None = None
+        self.panoramas: PanoramaTable | None = None
+
+    def make_buffer(self, path: Path) -> ReplayBuffer:
+        """Samples under ``path``, their plan panoramas once each in ``path/panoramas``."""
+        if (path / "storage" / "o_prev").is_dir():
+            raise ValueError(
+                f"{path}: its C_high samples hold their plan panoramas inline (the format of "
+                f"topovln before the panorama table); this version cannot extend that buffer: "
+                "start a new run (models exported from the old one still load)"
+            )
+        self.panoramas = PanoramaTable(path / PANORAMAS)
+        config = self.config
+        return make_buffer(
+            path, config.buffer_size, config.batch_size, transform=self.panoramas.resolve
+        )
+
+    def storage_metrics(self, buffer: ReplayBuffer) -> dict[str, float]:
+        """Bytes of a sample and of the plan panoramas (their table's rows), and both together
+        per sample held."""
+        sample = int(buffer.storage[:1].bytes())
+        table = len(self.panoramas) * self.panoramas.row_bytes
+        return {
+            "sample_bytes": sample,
+            "panorama_rows": len(self.panoramas),
+            "panorama_bytes": table,
+            "stored_bytes_per_sample": sample + table / max(len(buffer), 1),
+        }
 
     def make_model(self) -> HighLevelController:
         return HighLevelController(self.config.controller)
@@ -177,32 +226,28 @@ class ControllerTask(DaggerTask):
         send_weights(collector, policy)
 
     def to_samples(self, batch: TensorDictBase, iteration: int) -> TensorDictBase:
-        return frames_to_samples(batch, self.config.env.depth_scale, iteration)
+        return frames_to_samples(batch, self.config.env.depth_scale, iteration, self.panoramas)
 
-    @torch.no_grad()
     def score(self, model: nn.Module, samples: TensorDictBase) -> dict[str, float]:
         """Accuracy of the current C_high on samples it has not been trained on yet."""
-        o_prev, o_curr, o_k, phi, rho = sample_inputs(samples)
-        logits, rho_pred = [], []
-        for i in range(0, len(phi), 256):
-            lg, r = model(o_prev[i : i + 256], o_curr[i : i + 256], o_k[i : i + 256])
-            logits.append(lg)
-            rho_pred.append(r.squeeze(-1))
-        pred = torch.cat(logits).argmax(-1)
-        off = (pred - phi) % N_SECTORS
-        return {
-            "fresh_phi_accuracy": float((off == 0).float().mean()),
-            "fresh_phi_within1": float(((off <= 1) | (off >= N_SECTORS - 1)).float().mean()),
-            "fresh_rho_abs_error": float((torch.cat(rho_pred) - rho).abs().mean()),
-        }
+        return accuracy(model, self.panoramas.resolve(samples), "fresh")
 
     def evaluate(self, model: nn.Module, seed: int) -> dict[str, float]:
-        """Success on fixed tasks (reseeded: the same tasks every iteration)."""
+        """Success on fixed tasks (reseeded: the same tasks every iteration) and, with
+        ``heldout_scenes``, the accuracy on the held-out houses' expert samples."""
+        config = self.config
         if self._evaluation is None:
-            self._evaluation = task_envs(self.config.env, self.config.eval_scenes)
+            self._evaluation = task_envs(config.env, config.eval_scenes)
         self._evaluation.set_seed(seed)
-        policy = build_controller_policy(self.config.controller, model)
-        return _eval_metrics(run_episodes(self._evaluation, policy, self.config.eval_episodes))
+        policy = build_controller_policy(config.controller, model)
+        out = _eval_metrics(run_episodes(self._evaluation, policy, config.eval_episodes))
+        if config.heldout_scenes:
+            if self._heldout is None:
+                self._heldout = expert_samples(
+                    config, config.heldout_scenes, config.heldout_samples, seed
+                )
+            out.update(accuracy(model, self._heldout, "heldout"))
+        return out
 
     def export(self, model: nn.Module, path: Path) -> None:
         save_controller(path, self.config.controller, model)
@@ -222,6 +267,56 @@ class BufferLoss(nn.Module):
 
     def forward(self, batch: TensorDictBase) -> dict[str, torch.Tensor]:
         return self.loss(*sample_inputs(batch))
+
+
+@torch.no_grad()
+def accuracy(model: nn.Module, samples: TensorDictBase, name: str) -> dict[str, float]:
+    """C_high's sector accuracy (exact and within one sector) and distance error on whole
+    ``samples``, as ``{name}_phi_accuracy``, ``{name}_phi_within1``, ``{name}_rho_abs_error``."""
+    o_prev, o_curr, o_k, phi, rho = sample_inputs(samples)
+    logits, rho_pred = [], []
+    for i in range(0, len(phi), 256):
+        lg, r = model(o_prev[i : i + 256], o_curr[i : i + 256], o_k[i : i + 256])
+        logits.append(lg)
+        rho_pred.append(r.squeeze(-1))
+    off = (torch.cat(logits).argmax(-1) - phi) % N_SECTORS
+    return {
+        f"{name}_phi_accuracy": float((off == 0).float().mean()),
+        f"{name}_phi_within1": float(((off <= 1) | (off >= N_SECTORS - 1)).float().mean()),
+        f"{name}_rho_abs_error": float((torch.cat(rho_pred) - rho).abs().mean()),
+    }
+
+
+def expert_samples(
+    config: DaggerConfig, scenes: tuple[int, ...], n: int, seed: int
+) -> TensorDictBase:
+    """``n`` whole samples (plan panoramas included) of the expert following ``config.env``'s
+    tasks in ``scenes``, one env a house in this process, seeded by ``seed``."""
+    local = replace(
+        config,
+        train_scenes=scenes,
+        heldout_scenes=(),
+        workers=0,
+        envs_per_worker=len(scenes),
+        frames_per_batch=40 * len(scenes),
+    )
+    # beta 1 and the expert's localisation: the expert acts (C_high's outputs are unused).
+    c_high = HighLevelController(config.controller).eval()
+    policy, _, _ = build_collection_policy(config.controller, c_high, seed)
+    collector = make_collector(local, policy, [seed])
+    parts, have = [], 0
+    with tempfile.TemporaryDirectory() as tmp:
+        table = PanoramaTable(tmp)
+        try:
+            for batch in collector:
+                part = table.resolve(frames_to_samples(batch, config.env.depth_scale, 0, table))
+                parts.append(part)
+                have += len(part)
+                if have >= n:
+                    break
+        finally:
+            collector.shutdown()
+    return torch.cat(parts)[:n]
 
 
 def train_controller(

@@ -192,6 +192,15 @@ class DaggerTask(ABC):
     model_file: str = "model.pt"
     """Name of the exported model file in the state directory."""
 
+    def make_buffer(self, path: Path) -> ReplayBuffer:
+        """The on-disk replay buffer under ``path`` (samples stored as ``to_samples`` gives
+        them; a task whose samples refer to data stored beside them overrides this)."""
+        return make_buffer(path, self.schedule.buffer_size, self.schedule.batch_size)
+
+    def storage_metrics(self, buffer: ReplayBuffer) -> dict[str, float]:
+        """What the buffer's samples take on disk (records of every iteration)."""
+        return {"sample_bytes": int(buffer.storage[:1].bytes())}
+
     def close(self) -> None:  # noqa: B027 (optional hook: most tasks hold nothing more)
         """Release what the task opened besides the collector (evaluation envs)."""
 
@@ -245,9 +254,7 @@ def run_dagger(
     optimiser = torch.optim.AdamW(
         learner.parameters(), lr=config.lr, weight_decay=config.weight_decay
     )
-    buffer = (
-        make_buffer(state_dir / BUFFER, config.buffer_size, config.batch_size) if main else None
-    )
+    buffer = task.make_buffer(state_dir / BUFFER) if main else None
     history: list[dict[str, float]] = []
     start, frames_total, offered = 0, 0, 0
     model_path = state_dir / task.model_file
@@ -300,18 +307,16 @@ def run_dagger(
             target, added, frames, fresh = config.samples(iteration), 0, 0, []
             reservoir = np.random.default_rng([seed, iteration, RESERVOIR_STREAM])
             t0 = time.perf_counter()
-            samples = None
             while added < target:
                 batch = _next_batch(batches, buffer, state_dir, iteration)
                 frames += batch.numel()
                 new = task.to_samples(batch, iteration)[: target - added]
                 if not len(new):
                     continue
-                samples = new
-                offered = aggregate(buffer, samples, config.buffer_size, offered, reservoir)
+                offered = aggregate(buffer, new, config.buffer_size, offered, reservoir)
                 if sum(len(f) for f in fresh) < config.fresh_samples:
-                    fresh.append(samples[: config.fresh_samples].clone())
-                added += len(samples)
+                    fresh.append(new[: config.fresh_samples].clone())
+                added += len(new)
             collect_s = time.perf_counter() - t0
             frames_total += frames
             record.update(
@@ -320,7 +325,7 @@ def run_dagger(
                 samples=added,
                 offered=offered,
                 buffer_len=len(buffer),
-                sample_bytes=int(samples[:1].bytes()),
+                **task.storage_metrics(buffer),
                 collect_s=collect_s,
                 collect_fps=frames / collect_s,
                 **buffer_shares(buffer, iteration),

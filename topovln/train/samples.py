@@ -9,21 +9,27 @@ panorama has a fixed global orientation and the labels do not depend on the head
 is the same sample again; about half of the expert's frames are turns.
 
 Panoramas are stored compactly: RGB as uint8 and depth as float16 already divided by the depth
-scale (what the encoder reads), about ``3 * H * W * 5`` bytes a sample (46 kB at 32 x 96,
-184 kB at 64 x 192). The buffer is a TorchRL ``ReplayBuffer`` over ``LazyMemmapStorage`` on disk,
+scale (what the encoder reads), ``H * W * 5`` bytes each (15 kB at 32 x 96, 414 kB at the
+paper's 144 x 576). ``o_curr`` is stored in the sample; the plan panoramas ``o_prev`` and
+``o_k``, shared by every sample of a plan, once in a :class:`PanoramaTable` beside the buffer,
+the sample keeping their rows (``o_prev_row``, ``o_k_row``); the buffer's transform looks them up
+at sampling, so ``buffer.sample()`` gives whole triples. The buffer is a TorchRL
+``ReplayBuffer`` over ``LazyMemmapStorage`` on disk,
 filled by :func:`aggregate`: appended while there is room, then by reservoir sampling, so a
 bounded buffer stays a uniform sample of everything DAgger aggregated (every iteration keeps a
 share proportional to its size, the offline expert data included) instead of losing the oldest.
 
 Example:
-    >>> buffer = make_buffer(run_dir / "buffer", max_size=40_000, batch_size=64)
-    >>> samples = frames_to_samples(collector_batch, depth_scale=15.0, iteration=0)
+    >>> table = PanoramaTable(run_dir / "buffer" / "panoramas")
+    >>> buffer = make_buffer(run_dir / "buffer", 40_000, batch_size=64, transform=table.resolve)
+    >>> samples = frames_to_samples(collector_batch, 15.0, iteration=0, panoramas=table)
     >>> offered = aggregate(buffer, samples, 40_000, offered=0, rng=np.random.default_rng(0))
     >>> o_prev, o_curr, o_k, phi, rho = sample_inputs(buffer.sample())
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +40,7 @@ from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 
 from topovln import keys
 from topovln.envs.plan_follow import EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
+from topovln.train.panoramas import PanoramaTable
 
 PANOS = ("o_prev", "o_curr", "o_k")
 TRAJ_IDS = ("collector", "traj_ids")  # written by TorchRL collectors
@@ -62,11 +69,14 @@ def repeats(frames: TensorDictBase) -> torch.Tensor:
     return same
 
 
-def frames_to_samples(frames: TensorDictBase, depth_scale: float, iteration: int) -> TensorDict:
+def frames_to_samples(
+    frames: TensorDictBase, depth_scale: float, iteration: int, panoramas: PanoramaTable
+) -> TensorDict:
     """Labelled training samples [M] from collector frames [..., T] (time last).
 
-    Keeps ``phi``, ``rho``, the three panoramas and, for diagnostics, the task kind, the house
-    seed, the subgoal index and the DAgger ``iteration`` that collected the frame.
+    Keeps ``phi``, ``rho``, ``o_curr``, the rows of ``o_prev`` and ``o_k`` in ``panoramas``
+    (new plan panoramas are added to it) and, for diagnostics, the task kind, the house seed, the
+    subgoal index and the DAgger ``iteration`` that collected the frame.
     """
     flat = frames[(frames.get(keys.EXPERT_PHI) >= 0) & ~repeats(frames)]
     n = flat.shape[0]
@@ -77,10 +87,11 @@ def frames_to_samples(frames: TensorDictBase, depth_scale: float, iteration: int
         [flat.get(keys.OBS_RGB).float() / 255.0, flat.get(keys.OBS_DEPTH).float() / depth_scale],
         dim=-1,
     )
+    plan_rows = panoramas.add(_compact(torch.cat([plan[rows, k - 1], plan[rows, k]])))
     return TensorDict(
-        o_prev=_compact(plan[rows, k - 1]),
+        o_prev_row=plan_rows[:n],
         o_curr=_compact(curr),
-        o_k=_compact(plan[rows, k]),
+        o_k_row=plan_rows[n:],
         phi=flat.get(keys.EXPERT_PHI).long(),
         rho=flat.get(keys.EXPERT_RHO).float(),
         kind=flat.get(TASK_KIND).reshape(n).long(),
@@ -94,7 +105,8 @@ def frames_to_samples(frames: TensorDictBase, depth_scale: float, iteration: int
 def sample_inputs(
     batch: TensorDictBase,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(o_prev, o_curr, o_k) float [B, H, W, 4] as the encoder reads them, phi [B], rho [B]."""
+    """(o_prev, o_curr, o_k) float [B, H, W, 4] as the encoder reads them, phi [B], rho [B],
+    from whole samples (``buffer.sample()``, or ``PanoramaTable.resolve(samples)``)."""
     panos = tuple(
         torch.cat([batch[name, "rgb"].float() / 255.0, batch[name, "depth"].float()], dim=-1)
         for name in PANOS
@@ -102,12 +114,18 @@ def sample_inputs(
     return (*panos, batch["phi"], batch["rho"])
 
 
-def make_buffer(path: str | Path, max_size: int, batch_size: int) -> ReplayBuffer:
+def make_buffer(
+    path: str | Path,
+    max_size: int,
+    batch_size: int,
+    transform: Callable[[TensorDictBase], TensorDictBase] | None = None,
+) -> ReplayBuffer:
     """Replay buffer of samples on disk under ``path`` (its storage in ``path/storage``).
 
     ``buffer.dumps(path)`` then only writes its metadata (the storage already lives there) and
     ``buffer.loads(path)`` maps it back. Sampling draws without replacement, so
-    ``len(buffer) // batch_size`` draws are one epoch.
+    ``len(buffer) // batch_size`` draws are one epoch; ``transform`` is applied to every sampled
+    batch (C_high's: :meth:`PanoramaTable.resolve`).
     """
     if max_size < 1 or batch_size < 1:
         raise ValueError(
@@ -119,6 +137,7 @@ def make_buffer(path: str | Path, max_size: int, batch_size: int) -> ReplayBuffe
         storage=storage,
         sampler=SamplerWithoutReplacement(drop_last=True),
         batch_size=batch_size,
+        transform=transform,
     )
 
 
