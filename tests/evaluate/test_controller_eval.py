@@ -176,6 +176,37 @@ def test_the_oracle_controller_succeeds_in_the_real_env(small_env, untrained_con
     assert all(r["success"] == 1.0 for r in rows), json.dumps(rows)
 
 
+def test_an_env_with_its_episodes_stops_stepping(small_env, monkeypatch):
+    """run_episodes steps each env for its own episodes only (TorchRL partial steps), not until
+    the slowest env is done: the finished ones neither step nor render."""
+    from tensordict.nn import TensorDictModule
+
+    from topovln.envs.plan_follow import PlanFollowEnv
+    from topovln.train.collection import task_envs
+    from topovln.train.rollouts import run_episodes
+
+    steps: dict[int, int] = {}
+    step = PlanFollowEnv._step
+
+    def counted(self, tensordict):
+        steps[id(self)] = steps.get(id(self), 0) + 1
+        return step(self, tensordict)
+
+    monkeypatch.setattr(PlanFollowEnv, "_step", counted)
+    env = task_envs(small_env, (3,), labels=True)  # three envs: one a task kind
+    env.set_seed(0)
+    expert = TensorDictModule(
+        lambda a: a.clone(), in_keys=[keys.EXPERT_ACTION], out_keys=["action"]
+    )
+    try:
+        results = run_episodes(env, expert, episodes=2)
+    finally:
+        env.close()
+    per_env = [sum(r.metrics["steps"] for r in results if r.env == b) for b in range(3)]
+    assert len(set(per_env)) > 1  # the envs finish at different steps...
+    assert sorted(steps.values()) == sorted(per_env)  # ...and each stepped for its own only
+
+
 def test_oracle_localisation_takes_k_from_the_expert():
     ctrl = ControllerConfig.preset("cpu", pano_height=2, pano_width=24)
     pano = torch.arange(5.0).reshape(1, 5, 1, 1, 1).expand(1, 5, 2, 24, 4).clone()

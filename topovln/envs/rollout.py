@@ -2,9 +2,10 @@
 
 ``rollout_episodes(env, policy, shares)``: env ``b`` of a ``ParallelEnv`` / ``SerialEnv`` (batch
 [B], possibly a ``TransformedEnv`` that carries a recurrent agent's state) runs its first
-``shares[b]`` episodes through TorchRL's ``step_and_maybe_reset``; envs that are done early keep
-stepping and their extra episodes are dropped. With ``VLNEnv``'s eval sampling, shares from
-``episodes_of_worker`` run every episode of the split exactly once.
+``shares[b]`` episodes through TorchRL's ``step_and_maybe_reset``; an env that has run its share
+stops there (:func:`step_active`: it neither steps nor renders while the others finish). With
+``VLNEnv``'s eval sampling, shares from ``episodes_of_worker`` run every episode of the split
+exactly once.
 
 ``collect_episodes(batches, shares)`` cuts the same runs out of a TorchRL collector's batches
 ([workers, T] frames with their ``"next"`` observations, each worker running its own policy, as
@@ -52,7 +53,7 @@ def rollout_episodes(
     device: torch.device | None = None,
 ) -> list[EpisodeRun]:
     """Each env ``b`` of ``env`` (batch [B]) runs its first ``shares[b]`` episodes under
-    ``policy`` (envs done early keep stepping; their extra episodes are dropped); the first
+    ``policy`` (an env that has its share stops stepping: :func:`step_active`); the first
     ``record`` episodes of each env keep their panoramas. With ``device``, the policy (already
     there) reads each step's tensordict on it and its actions return to the env's device."""
     n_envs = env.batch_size[0]
@@ -68,7 +69,8 @@ def rollout_episodes(
     with torch.no_grad():
         while any(c < s for c, s in zip(count, shares, strict=True)):
             td = act_on(policy, td, device).exclude(*transient)
-            td, next_td = env.step_and_maybe_reset(td)
+            active = torch.tensor([c < s for c, s in zip(count, shares, strict=True)])
+            td, next_td = step_active(env, td, active)
             done = td["next", keys.DONE].reshape(n_envs)
             for b in range(n_envs):
                 if count[b] >= shares[b]:
@@ -82,6 +84,19 @@ def rollout_episodes(
                     live[b] = _start_run(next_td[b], count[b] < record)
             td = next_td
     return runs
+
+
+def step_active(
+    env: EnvBase, td: TensorDictBase, active: torch.Tensor
+) -> tuple[TensorDictBase, TensorDictBase]:
+    """``env.step_and_maybe_reset(td)`` stepping only the envs marked in ``active`` (bool [B]),
+    through TorchRL's partial steps (``td["_step"]``): the others, which have run the episodes
+    they were asked for, neither step nor render, and their ``"next"`` repeats their current
+    observation (not done, so they are not reset either). Each env's episodes stay what they
+    are whatever the others do: an env's tasks come from its own seeded draws."""
+    if not bool(active.all()):
+        td.set("_step", active.reshape(env.batch_size))
+    return env.step_and_maybe_reset(td)
 
 
 def collect_episodes(

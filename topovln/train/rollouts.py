@@ -1,9 +1,10 @@
 """Run whole plan-following episodes with a policy and read their metrics from the rollout.
 
 Works on a batched env (``SerialEnv`` / ``ParallelEnv`` of ``PlanFollowEnv``, batch [B]): every
-env runs until it has finished ``episodes`` episodes; envs that are done early keep stepping (and
-their extra episodes are ignored), so each env's episodes are its first ``episodes`` ones, the
-same whatever the other envs do. A seeded env therefore gives the same tasks to every policy.
+env runs until it has finished ``episodes`` episodes, then stops stepping while the others finish
+(TorchRL's partial steps, ``topovln.envs.rollout.step_active``), so each env's episodes are its
+first ``episodes`` ones, the same whatever the other envs do. A seeded env therefore gives the
+same tasks to every policy.
 
 Example:
     >>> env = SerialEnv(2, [partial(PlanFollowEnv, scene_seed=s, config=cfg) for s in (0, 1)])
@@ -24,7 +25,7 @@ from torchrl.envs import EnvBase
 
 from topovln import keys
 from topovln.envs.plan_follow import METRICS, TASK_ID, TASK_KIND, TASK_PLAN_POSITIONS, TASK_SCENE
-from topovln.envs.rollout import act_on
+from topovln.envs.rollout import act_on, step_active
 
 
 @dataclass
@@ -83,8 +84,9 @@ def run_episodes(
             for b, trace in enumerate(traces):
                 if trace is not None:
                     _record_step(trace, td[b])
-            td, next_td = env.step_and_maybe_reset(td)
-            done = td["next", keys.DONE].reshape(n_envs)
+            active = torch.tensor([c < episodes for c in done_count])
+            td, next_td = step_active(env, td, active)
+            done = td["next", keys.DONE].reshape(n_envs) & active
             for b in done.nonzero().flatten().tolist():
                 if done_count[b] < episodes:
                     results[b].append(_result(b, td[b], traces[b]))
