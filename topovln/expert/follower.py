@@ -42,20 +42,11 @@ class ExpertFollower:
     def __init__(self, planner: ExpertPlanner, steer_lookahead: float = 0.5):
         self.planner = planner
         self.steer_lookahead = steer_lookahead
-        self._last_path: tuple[bytes, np.ndarray] | None = None
-
-    def _path(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """The planner's shortest path, reused while neither end moves: about half of an
-        expert's steps are turns in place, whose path is the one of the step before."""
-        key = position.tobytes() + goal.tobytes()
-        if self._last_path is None or self._last_path[0] != key:
-            self._last_path = (key, self.planner.shortest_path(position, goal))
-        return self._last_path[1]
 
     def act(self, position: np.ndarray, heading: float, goal: np.ndarray) -> Action:
         position = np.asarray(position, dtype=np.float64)
         goal = np.asarray(goal, dtype=np.float64)
-        path = self._path(position, goal)
+        path = self.planner.shortest_path(position, goal)  # kept while neither end moves
         if path_length(path) <= self.planner.config.stop_radius:
             return STOP
         heading_sector = yaw_to_sector(heading)

@@ -4,7 +4,9 @@ The expert keeps away from walls the way a careful robot would: every grid step 
 length times ``1 + wall_penalty * closeness``, where closeness falls linearly from 1 at an
 obstacle to 0 at ``penalty_radius`` metres from it. Paths are found with scikit-image's minimum
 cost path search (Dijkstra over the 8-connected grid) rooted at the goal, so one search serves
-every query towards the same goal (the expert asks one per env step).
+every query towards the same goal (the expert asks one per env step), and the last few paths
+are kept: in one env step the plan-following labels and the follower ask for the same path, and
+about half of an expert's steps are turns in place, whose path is the one of the step before.
 
 Example:
     >>> from topovln.world import generate_house, NavGrid
@@ -26,6 +28,7 @@ from skimage.graph import MCP_Geometric
 from topovln.world.navgrid import NavGrid
 
 SNAP_RADIUS = 0.3  # metres
+_PATHS_KEPT = 4  # recent (start, goal) paths: a step's label and action queries, and its turns
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,7 @@ class ExpertPlanner:
             closeness[:] = 0.0
         self.costs = np.where(grid.free, 1.0 + self.config.wall_penalty * closeness, np.inf)
         self._fields: OrderedDict[tuple[int, int], _GoalField] = OrderedDict()
+        self._paths: OrderedDict[bytes, np.ndarray] = OrderedDict()
 
     def _field(self, goal_xy: np.ndarray) -> _GoalField:
         goal = self._cell(goal_xy, "goal")
@@ -112,8 +116,23 @@ class ExpertPlanner:
     def shortest_path(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Polyline [N, 2] (world xy) from ``start`` to ``goal``; exact end points included.
 
-        Raises ``ValueError`` when the goal cannot be reached from the start.
+        Raises ``ValueError`` when the goal cannot be reached from the start. The polyline is
+        read-only: it may be returned again for the same ends.
         """
+        start = np.asarray(start, dtype=np.float64)
+        goal = np.asarray(goal, dtype=np.float64)
+        key = start.tobytes() + goal.tobytes()
+        path = self._paths.get(key)
+        if path is None:
+            path = self._paths[key] = self._shortest_path(start, goal)
+            path.flags.writeable = False
+            if len(self._paths) > _PATHS_KEPT:
+                self._paths.popitem(last=False)
+        else:
+            self._paths.move_to_end(key)
+        return path
+
+    def _shortest_path(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
         field = self._field(goal)
         s = self._cell(start, "start")
         if not np.isfinite(field.cumulative[s]):
@@ -122,8 +141,8 @@ class ExpertPlanner:
             )
         cells = field.cells_to_goal(s)
         pts = self.grid.to_world(cells)
-        pts[0] = np.asarray(start, dtype=np.float64)
-        pts[-1] = np.asarray(goal, dtype=np.float64)
+        pts[0] = start
+        pts[-1] = goal
         return _simplify(pts)
 
     def waypoint(
