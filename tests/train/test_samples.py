@@ -10,7 +10,12 @@ from tensordict import TensorDict
 from topovln import keys
 from topovln.envs.plan_follow import EXPERT_K, EXPERT_SUBGOAL, TASK_KIND, TASK_SCENE
 from topovln.modules.controller import HighLevelController
-from topovln.train.collection import build_collection_policy, worker_scenes
+from topovln.train.collection import (
+    IdleWhileExpertActs,
+    build_collection_policy,
+    make_collector,
+    worker_scenes,
+)
 from topovln.train.panoramas import PanoramaTable
 from topovln.train.samples import (
     TRAJ_IDS,
@@ -158,6 +163,30 @@ def test_collection_policy_switches_ship_as_weights(tiny_dagger):
     localisation.set_enabled(False)
     assert module(k, expert_k).squeeze(-1).tolist() == [1, 2]
     assert EXPERT_K in policy.in_keys
+
+
+def test_the_offline_stage_collects_its_samples_without_evaluating_c_high(
+    tiny_dagger, tmp_path, monkeypatch
+):
+    cfg, calls = tiny_dagger, []
+
+    def collect(name: str) -> TensorDict:
+        c_high = HighLevelController(cfg.controller).eval()
+        c_high.register_forward_hook(lambda *args: calls.append(name))
+        policy, _, _ = build_collection_policy(cfg.controller, c_high, seed=3)  # beta 1
+        collector = make_collector(cfg, policy, [5])
+        try:
+            batch = next(iter(collector))
+        finally:
+            collector.shutdown()
+        return frames_to_samples(batch, SCALE, 0, PanoramaTable(tmp_path / name))
+
+    idle = collect("idle")
+    monkeypatch.setattr(IdleWhileExpertActs, "expert_only", lambda self: False)
+    busy = collect("busy")
+    assert "idle" not in calls and "busy" in calls and len(idle) > 0
+    for key in ("phi", "rho", ("o_curr", "rgb"), "o_prev_row", "o_k_row", "subgoal"):
+        assert torch.equal(idle[key], busy[key]), key
 
 
 def test_houses_are_dealt_round_robin(tiny_dagger):

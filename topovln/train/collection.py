@@ -5,7 +5,9 @@ action with probability beta), then ``ExpertLocalisation``: while enabled (the o
 beta = 1), the subgoal index k follows the privileged ``("expert", "k")`` instead of C_high's own
 localisation, so the offline data is the pure expert's (actions and subgoal switching). From the
 first DAgger iteration on it is off and the learner's k decides which subgoal is labelled. beta
-and the flag are registered buffers, shipped to the workers with the weights.
+and the flag are registered buffers, shipped to the workers with the weights. While both hand
+everything to the expert, C_high is not evaluated at all (``IdleWhileExpertActs``): its outputs
+are unused then, and its forward passes took 28% of an offline-stage worker's time (py-spy).
 
 Collector workers are spawned processes or Ray actors (``DaggerConfig.collector``), so
 everything they build comes from module-level functions given through ``functools.partial``.
@@ -35,6 +37,7 @@ from topovln.envs import EnvPoolConfig, make_batched_env
 from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig, PlanFollowEnv
 from topovln.modules.controller import ControllerConfig, HighLevelController
 from topovln.policies import DaggerMixing, build_controller_policy, dagger_policy
+from topovln.world.geometry import N_SECTORS
 
 if TYPE_CHECKING:
     from topovln.train.controller import DaggerConfig
@@ -62,14 +65,39 @@ class ExpertLocalisation(nn.Module):
         return torch.where(self.enabled, expert_k, k)
 
 
+class IdleWhileExpertActs(nn.Module):
+    """C_high for the collection policy, not evaluated while the expert alone acts (beta 1 and
+    the expert's localisation: the offline stage). It then returns zero logits and distances,
+    which neither the action (the expert's), k (the expert's) nor the samples (expert labels)
+    read."""
+
+    def __init__(self, c_high: nn.Module, mixing: DaggerMixing, localisation: ExpertLocalisation):
+        super().__init__()
+        self.c_high = c_high
+        self._switches = (mixing, localisation)  # a tuple: read here, owned by the policy
+
+    def expert_only(self) -> bool:
+        mixing, localisation = self._switches
+        return bool(mixing.beta >= 1.0) and bool(localisation.enabled)
+
+    def forward(
+        self, o_prev: torch.Tensor, o_curr: torch.Tensor, o_k: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.expert_only():
+            n = o_curr.shape[0]
+            return o_curr.new_zeros(n, N_SECTORS), o_curr.new_zeros(n, 1)
+        return self.c_high(o_prev, o_curr, o_k)
+
+
 def build_collection_policy(
     config: ControllerConfig, c_high: nn.Module, seed: int
 ) -> tuple[TensorDictSequential, DaggerMixing, ExpertLocalisation]:
     """The collection policy over ``c_high`` (beta 1, expert localisation on) and its two
     switches."""
     mixing, localisation = DaggerMixing(1.0, seed=seed), ExpertLocalisation(True)
+    learner = IdleWhileExpertActs(c_high, mixing, localisation)
     policy = TensorDictSequential(
-        dagger_policy(build_controller_policy(config, c_high), mixing),
+        dagger_policy(build_controller_policy(config, learner), mixing),
         TensorDictModule(localisation, in_keys=[keys.PLAN_K, EXPERT_K], out_keys=[keys.PLAN_K]),
     )
     return policy, mixing, localisation
