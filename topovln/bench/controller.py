@@ -5,7 +5,9 @@ takes on disk.
 Collection runs the real collection policy (controller + DAgger mixing at beta 0.5, fresh
 C_high weights) in ``PlanFollowEnv`` with expert labels, through ``MultiSyncCollector``; the
 first batch of each collector (process start, shader compilation, first resets) is timed
-separately as ``startup_s``. Training runs ``ControllerLoss`` + AdamW on samples made from the
+separately as ``startup_s``. ``collect_fps_offline_2w`` is the offline stage's collection (beta
+1 and the expert's localisation, so C_high is not evaluated), ``offline_over_dagger_2w`` its
+ratio to the 2-worker DAgger rate. Training runs ``ControllerLoss`` + AdamW on samples made from the
 collected frames; ``sample_bytes`` is what one of them takes in the replay buffer,
 ``stored_bytes_per_sample`` that plus its share of the plan panoramas' table (rows written once
 each), ``inline_bytes_per_sample`` what it would take with o_prev and o_k in the sample.
@@ -31,15 +33,18 @@ from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 from topovln.world import generate_house, scene_id
 
 
-def collection_setup(preset: str, scene_seed: int, seed: int) -> tuple[DaggerConfig, nn.Module]:
+def collection_setup(
+    preset: str, scene_seed: int, seed: int, offline: bool = False
+) -> tuple[DaggerConfig, nn.Module]:
     """The preset's DAgger config with house ``scene_seed``'s maps in the store, and the real
-    collection policy over a fresh C_high at beta 0.5 with learned localisation."""
+    collection policy over a fresh C_high at beta 0.5 with learned localisation (a DAgger
+    iteration's) or, ``offline``, at beta 1 with the expert's (the offline stage's)."""
     base = DaggerConfig.preset(preset)
     base.env.map_store().get(generate_house(scene_seed), scene_id(scene_seed), base.env.maps_seed)
     c_high = HighLevelController(base.controller).eval()
     policy, mixing, localisation = build_collection_policy(base.controller, c_high, seed)
-    mixing.set_beta(0.5)
-    localisation.set_enabled(False)
+    mixing.set_beta(1.0 if offline else 0.5)
+    localisation.set_enabled(offline)
     return base, policy
 
 
@@ -63,7 +68,8 @@ def bench_controller(
     batches: int = 4,
     train_steps: int = 30,
 ) -> dict:
-    """Frames/s of 1- and 2-worker collection and training samples/s (one JSON-ready dict)."""
+    """Frames/s of 1- and 2-worker collection (a DAgger iteration's, and with 2 workers the
+    offline stage's) and training samples/s (one JSON-ready dict)."""
     base, policy = collection_setup(preset, scene_seed, seed)
     out: dict = {
         "preset": preset,
@@ -75,6 +81,10 @@ def bench_controller(
         table = PanoramaTable(Path(tmp) / "panoramas")
         samples = _collect(base, policy, scene_seed, seed, batches, table, out)
         out.update(_train_rate(base, samples, train_steps, table, Path(tmp) / "buffer"))
+        _, offline = collection_setup(preset, scene_seed, seed, offline=True)
+        expert = PanoramaTable(Path(tmp) / "offline")
+        _collect(base, offline, scene_seed, seed, batches, expert, out, (2,), "offline_")
+    out["offline_over_dagger_2w"] = round(out["collect_fps_offline_2w"] / out["collect_fps_2w"], 3)
     return out
 
 
@@ -86,10 +96,13 @@ def _collect(
     batches: int,
     table: PanoramaTable,
     out: dict,
+    counts: tuple[int, ...] = (1, 2),
+    name: str = "",
 ) -> TensorDictBase:
-    """Collect with 1 and 2 workers (rates into ``out``); the samples of both."""
+    """Collect with each count of workers (rates into ``out``, ``name`` in their keys); the
+    samples of all."""
     frames = []
-    for workers in (1, 2):
+    for workers in counts:
         cfg = at_workers(base, workers, scene_seed)
         collector = make_collector(cfg, policy, [seed + w for w in range(workers)])
         try:
@@ -97,16 +110,17 @@ def _collect(
             it = iter(collector)
             t0 = time.perf_counter()
             next(it)
-            out[f"startup_s_{workers}w"] = round(time.perf_counter() - t0, 2)
+            out[f"startup_s_{name}{workers}w"] = round(time.perf_counter() - t0, 2)
             n, t0 = 0, time.perf_counter()
             for _ in range(batches):
                 batch = next(it)
                 n += batch.numel()
                 frames.append(frames_to_samples(batch, base.env.depth_scale, 0, table))
-            out[f"collect_fps_{workers}w"] = round(n / (time.perf_counter() - t0), 2)
+            out[f"collect_fps_{name}{workers}w"] = round(n / (time.perf_counter() - t0), 2)
         finally:
             collector.shutdown()
-    out["collect_speedup_2w"] = round(out["collect_fps_2w"] / out["collect_fps_1w"], 3)
+    if counts == (1, 2):
+        out["collect_speedup_2w"] = round(out["collect_fps_2w"] / out["collect_fps_1w"], 3)
     return torch.cat(frames)
 
 
