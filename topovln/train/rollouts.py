@@ -25,7 +25,9 @@ from torchrl.envs import EnvBase
 
 from topovln import keys
 from topovln.envs.plan_follow import METRICS, TASK_ID, TASK_KIND, TASK_PLAN_POSITIONS, TASK_SCENE
-from topovln.envs.rollout import act_on, step_active
+from topovln.envs.rollout import act_on, env_inputs, step_active, transient_keys
+
+FRESH_OBSERVATIONS = (keys.PLAN_PANO, keys.OBS_RGB, keys.OBS_DEPTH)
 
 
 @dataclass
@@ -77,6 +79,10 @@ def run_episodes(
     done_count = [0] * n_envs
     results: list[list[EpisodeResult]] = [[] for _ in range(n_envs)]
     traces = [Trace() if record > 0 else None for _ in range(n_envs)]
+    # Read from the root before the step only: the env writes them afresh, and every copy the
+    # batched env makes of a step's input (its partial steps clone the idle envs' rows) would
+    # carry the plan's panoramas.
+    dropped = [*transient_keys(policy, env_inputs(env)), *FRESH_OBSERVATIONS]
     td = env.reset()
     with torch.no_grad():
         while min(done_count) < episodes:
@@ -85,7 +91,7 @@ def run_episodes(
                 if trace is not None:
                     _record_step(trace, td[b])
             active = torch.tensor([c < episodes for c in done_count])
-            td, next_td = step_active(env, td, active)
+            td, next_td = step_active(env, td.exclude(*dropped), active)
             done = td["next", keys.DONE].reshape(n_envs) & active
             for b in done.nonzero().flatten().tolist():
                 if done_count[b] < episodes:
