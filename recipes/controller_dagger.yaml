@@ -1,8 +1,9 @@
 # Train the hierarchical controller's C_high: offline expert stage, then online DAgger (beta = 0.75^i),
 # in the R2R-scale benchmark's 61 train houses (seeds 0-60, one collector env each).
-#   topovln run recipes/controller_dagger.yaml                       # cpu preset, ~75 min on 2 cores
-#   topovln run recipes/controller_dagger.yaml resume=runs/controller_dagger-<time>   # continue a run
-#   ... resume=runs/controller_dagger-<time> iterations=5 lr_schedule=linear   # one more, annealed
+#   topovln run recipes/controller_dagger.yaml                       # cpu preset, ~50 min on 2 cores
+#   topovln run recipes/controller_dagger.yaml iterations=0          # or in two stages: the offline one,
+#   topovln run recipes/controller_dagger.yaml resume=runs/controller_dagger-<time>   # then the rest
+#   (resume also continues a killed run, from its last finished iteration)
 job: controller_dagger
 name: controller_dagger
 preset: cpu
@@ -24,7 +25,7 @@ offline_epochs: 4
 epochs: 1
 batch_size: 64
 lr: 0.001
-lr_schedule: constant               # or linear: each phase decays lr towards 0 (README: Table 2)
+lr_schedule: linear                 # each phase decays lr towards 0 (constant: 1e-3 throughout; README: Table 2)
 buffer_size: 48000
 eval_episodes: 3
 heldout_scenes: [10000, 10001, 10002, 10003]   # val_unseen houses: C_high's accuracy there, each iteration
