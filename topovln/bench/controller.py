@@ -80,6 +80,7 @@ def bench_controller(
     with tempfile.TemporaryDirectory() as tmp:
         table = PanoramaTable(Path(tmp) / "panoramas")
         samples = _collect(base, policy, scene_seed, seed, batches, table, out)
+        out["collect_speedup_2w"] = round(out["collect_fps_2w"] / out["collect_fps_1w"], 3)
         out.update(_train_rate(base, samples, train_steps, table, Path(tmp) / "buffer"))
         _, offline = collection_setup(preset, scene_seed, seed, offline=True)
         expert = PanoramaTable(Path(tmp) / "offline")
@@ -119,8 +120,6 @@ def _collect(
             out[f"collect_fps_{name}{workers}w"] = round(n / (time.perf_counter() - t0), 2)
         finally:
             collector.shutdown()
-    if counts == (1, 2):
-        out["collect_speedup_2w"] = round(out["collect_fps_2w"] / out["collect_fps_1w"], 3)
     return torch.cat(frames)
 
 

@@ -19,7 +19,9 @@ Example:
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -86,15 +88,9 @@ class ExpertPlanner:
 
     def _field(self, goal_xy: np.ndarray) -> _GoalField:
         goal = self._cell(goal_xy, "goal")
-        field = self._fields.get(goal)
-        if field is None:
-            field = _GoalField(self.costs, goal)
-            self._fields[goal] = field
-            if len(self._fields) > self.config.field_cache:
-                self._fields.popitem(last=False)
-        else:
-            self._fields.move_to_end(goal)
-        return field
+        return _cached(
+            self._fields, goal, lambda: _GoalField(self.costs, goal), self.config.field_cache
+        )
 
     def _cell(self, xy: np.ndarray, what: str) -> tuple[int, int]:
         """Grid cell of ``xy``; a point just off navigable space (within ``SNAP_RADIUS``, e.g. a
@@ -122,17 +118,10 @@ class ExpertPlanner:
         start = np.asarray(start, dtype=np.float64)
         goal = np.asarray(goal, dtype=np.float64)
         key = start.tobytes() + goal.tobytes()
-        path = self._paths.get(key)
-        if path is None:
-            path = self._paths[key] = self._shortest_path(start, goal)
-            path.flags.writeable = False
-            if len(self._paths) > _PATHS_KEPT:
-                self._paths.popitem(last=False)
-        else:
-            self._paths.move_to_end(key)
-        return path
+        return _cached(self._paths, key, lambda: self._shortest_path(start, goal), _PATHS_KEPT)
 
     def _shortest_path(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The polyline, computed (read-only, as the cache hands it out again)."""
         field = self._field(goal)
         s = self._cell(start, "start")
         if not np.isfinite(field.cumulative[s]):
@@ -143,7 +132,9 @@ class ExpertPlanner:
         pts = self.grid.to_world(cells)
         pts[0] = start
         pts[-1] = goal
-        return _simplify(pts)
+        path = _simplify(pts)
+        path.flags.writeable = False
+        return path
 
     def waypoint(
         self, position: np.ndarray, subgoal: np.ndarray, lookahead: float | None = None
@@ -172,6 +163,19 @@ def point_along(path: np.ndarray, distance: float) -> tuple[np.ndarray, float]:
     i = int(np.searchsorted(cum, distance, side="right")) - 1
     t = (distance - cum[i]) / max(seg[i], 1e-12)
     return path[i] + t * (path[i + 1] - path[i]), float(distance)
+
+
+def _cached(cache: OrderedDict, key, make: Callable[[], Any], size: int) -> Any:
+    """``cache[key]``, made by ``make()`` when missing; the least recently used of more than
+    ``size`` entries is dropped."""
+    value = cache.get(key)
+    if value is None:
+        value = cache[key] = make()
+        if len(cache) > size:
+            cache.popitem(last=False)
+    else:
+        cache.move_to_end(key)
+    return value
 
 
 def _simplify(pts: np.ndarray) -> np.ndarray:

@@ -193,7 +193,7 @@ class ControllerTask(DaggerTask):
     def storage_metrics(self, buffer: ReplayBuffer) -> dict[str, float]:
         """Bytes of a sample and of the plan panoramas (their table's rows), and both together
         per sample held."""
-        sample = int(buffer.storage[:1].bytes())
+        sample = super().storage_metrics(buffer)["sample_bytes"]
         table = len(self.panoramas) * self.panoramas.row_bytes
         return {
             "sample_bytes": sample,

@@ -67,9 +67,9 @@ class PanoramaTable:
             if not folder.is_dir():
                 raise ValueError(f"{meta}: counts {rows} rows but chunk {folder} is missing")
             self._chunks.append(TensorDict.load_memmap(folder))
-        digests = torch.cat([chunk["key"] for chunk in self._chunks]) if self._chunks else None
-        if digests is not None:
-            self._row_of = {d: i for i, d in enumerate(digests[:rows].tolist())}
+        if self._chunks:
+            digests = torch.cat([chunk["key"] for chunk in self._chunks])[:rows]
+            self._row_of = {d: i for i, d in enumerate(digests.tolist())}
         self._len = rows
 
     def __len__(self) -> int:
@@ -142,11 +142,9 @@ class PanoramaTable:
             )
         flat = rows.reshape(-1)
         chunk, at = flat // self.chunk_rows, flat % self.chunk_rows
-        like = self._chunks[0] if self._chunks else None
+        like = self._chunks[0].select(*FIELDS) if self._chunks else TensorDict()
         out = TensorDict(
-            {f: torch.empty(len(flat), *like[f].shape[1:], dtype=like[f].dtype) for f in FIELDS}
-            if like is not None
-            else {},
+            {f: torch.empty(len(flat), *v.shape[1:], dtype=v.dtype) for f, v in like.items()},
             batch_size=[len(flat)],
         )
         for c in chunk.unique().tolist():
