@@ -7,7 +7,7 @@ localisation, so the offline data is the pure expert's (actions and subgoal swit
 first DAgger iteration on it is off and the learner's k decides which subgoal is labelled. beta
 and the flag are registered buffers, shipped to the workers with the weights. While both hand
 everything to the expert, C_high is not evaluated at all (``IdleWhileExpertActs``): its outputs
-are unused then, and its forward passes took 28% of an offline-stage worker's time (py-spy).
+are unused then, and its forward passes were the largest part of an offline-stage worker's time.
 
 Collector workers are spawned processes or Ray actors (``DaggerConfig.collector``), so
 everything they build comes from module-level functions given through ``functools.partial``.
