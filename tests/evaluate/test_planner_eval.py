@@ -145,6 +145,31 @@ def test_neighbours_only_decoding_keeps_plans_on_the_map_edges(trained, tmp_path
     assert hops > 0
 
 
+def test_beam_width_entries_decode_with_their_beam(trained, evaluated, tmp_path):
+    root, source = trained
+    _, greedy = evaluated
+    entries = (
+        PlannerModelEntry("CMTP-b1", str(root / "CMTP.pt"), beam_width=1),
+        PlannerModelEntry("CMTP-b3", str(root / "CMTP.pt"), beam_width=3),
+    )
+    cfg = eval_config(root, models=entries, attention_model=None)
+    result = evaluate_planners(cfg, source, tmp_path, seed=0)
+    assert [r["beam_width"] for r in result.rows] == [1] * 4 + [3] * 4
+    plans = json.loads((tmp_path / "plans.json").read_text())
+    greedy_rows = [r for r in greedy.rows if r["model"] == "CMTP"]
+    for mine, theirs in zip(result.rows[:4], greedy_rows, strict=True):
+        assert mine["sr"] == theirs["sr"] and mine["os"] == theirs["os"]  # width 1 is greedy
+    starts = {str(ep.episode_id): ep for ep in source.episodes("val_seen")}
+    for episode_id, plan in plans["CMTP-b3"]["ag"]["val_seen"].items():
+        assert plan[0] == starts[episode_id].node_path("ag")[0]
+    gnn = PlannerModelEntry("GNN-b3", str(root / "GNN.pt"), beam_width=3)
+    with pytest.raises(ValueError, match="'GNN-b3'.*beam search applies to the cmtp variants"):
+        cfg = eval_config(root, models=(gnn,), attention_model=None)
+        evaluate_planners(cfg, source, tmp_path / "g", seed=0)
+    with pytest.raises(ValueError, match="beam_width=0 must be null or an integer >= 1"):
+        PlannerModelEntry("CMTP", "x.pt", beam_width=0)
+
+
 def test_planner_eval_job_writes_results_and_pictures(trained, tmp_path):
     root, _ = trained
     cfg = eval_config(root, kinds=("ag",), splits=("val_unseen",))

@@ -8,9 +8,11 @@ first batch of each collector (process start, shader compilation, first resets) 
 separately as ``startup_s``. ``collect_fps_offline_2w`` is the offline stage's collection (beta
 1 and the expert's localisation, so C_high is not evaluated), ``offline_over_dagger_2w`` its
 ratio to the 2-worker DAgger rate. Training runs ``ControllerLoss`` + AdamW on samples made from the
-collected frames; ``sample_bytes`` is what one of them takes in the replay buffer,
-``stored_bytes_per_sample`` that plus its share of the plan panoramas' table (rows written once
-each), ``inline_bytes_per_sample`` what it would take with o_prev and o_k in the sample.
+collected frames, at 1 and 2 torch threads (``train_speedup_2t``: what ``torch_threads: 2``
+gives the learner, whose collector workers wait while it trains); ``sample_bytes`` is what one
+of them takes in the replay buffer, ``stored_bytes_per_sample`` that plus its share of the plan
+panoramas' table (rows written once each), ``inline_bytes_per_sample`` what it would take with
+o_prev and o_k in the sample.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 from torch import nn
+from torchrl.data import ReplayBuffer
 
 from topovln.collectors import send_weights
 from topovln.modules.controller import ControllerLoss, HighLevelController
@@ -31,6 +34,9 @@ from topovln.train.controller import DaggerConfig
 from topovln.train.panoramas import PanoramaTable
 from topovln.train.samples import frames_to_samples, make_buffer, sample_inputs
 from topovln.world import generate_house, scene_id
+
+# Torch thread counts C_high's training rate is measured at.
+TRAIN_THREADS = (1, 2)
 
 
 def collection_setup(
@@ -123,36 +129,50 @@ def _collect(
     return torch.cat(frames)
 
 
-def _train_rate(
-    cfg: DaggerConfig, samples: TensorDictBase, steps: int, table: PanoramaTable, path: Path
-) -> dict:
-    torch.set_num_threads(cfg.torch_threads)
+def _samples_per_s(cfg: DaggerConfig, buffer: ReplayBuffer, steps: int) -> float:
+    """C_high training samples/s (ControllerLoss + AdamW) from fresh weights on ``buffer``."""
+    torch.manual_seed(0)
     c_high = HighLevelController(cfg.controller)
     loss_fn = ControllerLoss(c_high, cfg.controller)
     optimiser = torch.optim.AdamW(c_high.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
-    buffer = make_buffer(
-        path, len(samples), min(cfg.batch_size, len(samples)), transform=table.resolve
-    )
-    buffer.extend(samples)
 
     def step() -> None:
-        out = loss_fn(*sample_inputs(buffer.sample()))
+        loss = loss_fn(*sample_inputs(buffer.sample()))["loss"]
         optimiser.zero_grad(set_to_none=True)
-        out["loss"].backward()
+        loss.backward()
         optimiser.step()
 
     step()  # warm-up
     t0 = time.perf_counter()
     for _ in range(steps):
         step()
-    elapsed = time.perf_counter() - t0
+    return steps * buffer.batch_size / (time.perf_counter() - t0)
+
+
+def _train_rate(
+    cfg: DaggerConfig, samples: TensorDictBase, steps: int, table: PanoramaTable, path: Path
+) -> dict:
+    """C_high training samples/s at 1 and 2 torch threads and the storage figures of
+    ``samples``."""
+    buffer = make_buffer(
+        path, len(samples), min(cfg.batch_size, len(samples)), transform=table.resolve
+    )
+    buffer.extend(samples)
+    out: dict = {"train_batch_size": buffer.batch_size}
+    threads = torch.get_num_threads()
+    try:
+        for n in TRAIN_THREADS:
+            torch.set_num_threads(n)
+            out[f"train_samples_per_s_{n}t"] = round(_samples_per_s(cfg, buffer, steps), 2)
+    finally:
+        torch.set_num_threads(threads)
+    rates = [out[f"train_samples_per_s_{n}t"] for n in TRAIN_THREADS]
+    out["train_speedup_2t"] = round(rates[1] / rates[0], 3)
     sample_bytes = int(samples[:1].bytes())
     inline = sample_bytes + 2 * table.row_bytes  # o_prev and o_k in every sample
     stored = sample_bytes + len(table) * table.row_bytes / len(samples)
     return {
-        "train_samples_per_s": round(steps * buffer.batch_size / elapsed, 2),
-        "train_batch_size": buffer.batch_size,
-        "train_threads": cfg.torch_threads,
+        **out,
         "samples_collected": len(samples),
         "sample_bytes": sample_bytes,
         "panorama_rows": len(table),

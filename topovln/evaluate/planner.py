@@ -57,6 +57,8 @@ class PlannerModelEntry:
     # Decoding as trained when null; True / False forces the neighbours-only mask (each next
     # node an out-neighbour of the last), which changes no weights (cmtp variants).
     neighbours_only: bool | None = None
+    # Beam width of decoding (cmtp variants); null: as trained (the presets: 1, greedy).
+    beam_width: int | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not self.checkpoint:
@@ -64,6 +66,19 @@ class PlannerModelEntry:
                 f"PlannerModelEntry: name={self.name!r} and checkpoint="
                 f"{self.checkpoint!r} must be non-empty"
             )
+        width = self.beam_width
+        if width is not None and (
+            not isinstance(width, int) or isinstance(width, bool) or width < 1
+        ):
+            raise ValueError(
+                f"PlannerModelEntry {self.name!r}: beam_width={width!r} must be null or an "
+                "integer >= 1"
+            )
+
+    def decoding(self) -> dict[str, Any]:
+        """The decoding fields this entry overrides (`load_planner`'s ``decoding``)."""
+        fields = {"neighbours_only": self.neighbours_only, "beam_width": self.beam_width}
+        return {k: v for k, v in fields.items() if v is not None}
 
 
 @dataclass(frozen=True)
@@ -263,10 +278,10 @@ def evaluate_planners(
     plans_out: dict[str, dict[str, dict[str, dict[str, list[int]]]]] = {}
     attention: list[AttentionExample] = []
     for entry in config.models:
-        decoding = (
-            {} if entry.neighbours_only is None else {"neighbours_only": entry.neighbours_only}
-        )
-        model, pcfg, fcfg, meta = load_planner(entry.checkpoint, decoding)
+        try:
+            model, pcfg, fcfg, meta = load_planner(entry.checkpoint, entry.decoding())
+        except ValueError as e:
+            raise ValueError(f"PlannerEvalConfig.models {entry.name!r}: {e}") from None
         model = model.to(device)
         if entry.name == config.attention_model and not isinstance(model, CMTP):
             raise ValueError(
@@ -297,6 +312,7 @@ def evaluate_planners(
                         "split": split,
                         "checkpoint": entry.checkpoint,
                         "neighbours_only": pcfg.neighbours_only,
+                        "beam_width": pcfg.beam_width,
                         "trained_on": meta["map_kind"],
                         **summary,
                     }
