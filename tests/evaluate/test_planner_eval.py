@@ -99,8 +99,25 @@ def test_rows_intervals_and_the_no_stop_ablation(trained, evaluated):
     plans = json.loads((tmp_path / "plans.json").read_text())
     ns = plans["CMTP-NS"]["ag"]["val_seen"]
     assert all(len(p) == 11 for p in ns.values())  # never stops: start + max_steps nodes
+    for r in rows:  # off-edge plans, counted again from the plans and the maps' edges
+        by_episode = {str(ep.episode_id): ep.scene_id for ep in source.episodes(r["split"])}
+        plans_of = plans[r["model"]][r["map"]][r["split"]]
+        crossing = 0
+        for episode_id, plan in plans_of.items():
+            edges = {tuple(e) for e in source.maps(by_episode[episode_id])[r["map"]].edges.tolist()}
+            crossing += any(
+                a != b and (a, b) not in edges for a, b in zip(plan[:-1], plan[1:], strict=True)
+            )
+        assert r["off_edge_plans"] == crossing / len(plans_of)
+        assert r["off_edge_plans_ci"][0] <= r["off_edge_plans"] <= r["off_edge_plans_ci"][1]
+        assert r["off_edge_hops"] >= crossing and r["hops"] == sum(
+            len(p) - 1 for p in plans_of.values()
+        )
+        if r["model"] == "GNN":  # shortest paths follow edges
+            assert r["off_edge_plans"] == 0
     table = (tmp_path / "table.md").read_text()
     assert "| AG | CMTP |" in table and "| Predefined | GNN |" in table
+    assert "off-edge %" in table.splitlines()[0]
     assert "| AG | CMTP-NS | - |" in table
 
 
@@ -134,6 +151,7 @@ def test_neighbours_only_decoding_keeps_plans_on_the_map_edges(trained, tmp_path
     )
     result = evaluate_planners(cfg, source, tmp_path, seed=0)
     assert result.rows[0]["neighbours_only"] is True
+    assert result.rows[0]["off_edge_plans"] == 0 and result.rows[0]["off_edge_hops"] == 0
     plans = json.loads((tmp_path / "plans.json").read_text())["CMTP+nbr"]["ag"]["val_seen"]
     scenes = {str(ep.episode_id): ep.scene_id for ep in source.episodes("val_seen")}
     hops = 0
@@ -209,6 +227,7 @@ def test_planner_recipes_load():
         recipe = load_recipe(RECIPES / f"{name}.yaml")
         assert recipe.job == "planner_train" and recipe.config.planner.variant == variant
         assert recipe.config.planner.d_model == 128  # the cpu preset
+        assert recipe.config.planner.dropout == (0.1 if variant == "gnn" else 0.0)
     evaluation = load_recipe(RECIPES / "planner_eval.yaml")
     assert [m.name for m in evaluation.config.models] == [
         "GNN",

@@ -3,7 +3,9 @@
 A plan is executed by teleporting along its nodes, so the final position is its last node. Per
 (model, map kind, split): SR (geodesic distance from the last node to the goal < the goal radius,
 3 m), OS (some plan node within it), NE (metres), plus SPL, nDTW and SDTW of the node sequence,
-each with a 95% interval (Wilson for SR / OS, percentile bootstrap otherwise). CMTP-NS never
+each with a 95% interval (Wilson for SR / OS, percentile bootstrap otherwise), and
+``off_edge_plans``: the share of plans with a hop between nodes no map edge joins (teleporting
+crosses it; a controller following the plan has to find its way). CMTP-NS never
 stops: only its OS (and path length) are reported; SR, NE and the success-based metrics are null,
 as the paper's "-".
 
@@ -33,7 +35,7 @@ import torch
 from topovln.data.files import SPLITS, load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.devices import check_device, resolve_device
-from topovln.evaluate.metrics import episode_metrics, summarize
+from topovln.evaluate.metrics import episode_metrics, summarize, wilson_interval
 from topovln.io import atomic_write_text
 from topovln.maps import MAP_KINDS
 from topovln.modules.features import FeatureConfig, NodeFeatureExtractor, build_extractor
@@ -44,6 +46,8 @@ from topovln.train.planner_data import PlannerData, load_planner_data
 # Metrics a never-stopping planner (cmtp_ns) has.
 NO_STOP_METRICS = ("os", "path_length")
 KIND_LABELS = {"ag": "AG", "predefined": "Predefined"}
+# Column heads of table.md, per split.
+TABLE_METRICS = ("SR % ↑", "OS % ↑", "NE m ↓", "off-edge %")
 
 
 @dataclass(frozen=True)
@@ -166,6 +170,21 @@ def plan_metrics(data: PlannerData, plans: list[np.ndarray]) -> list:
     return out
 
 
+def off_edge_hops(data: PlannerData, plans: list[np.ndarray]) -> np.ndarray:
+    """Per plan, its hops between two different nodes that no map edge joins (int [len(plans)]).
+
+    Teleporting along a plan crosses them for free; a controller that follows the plan (the
+    integrated agent) has to reach a node it has no edge to, possibly behind a wall."""
+    edges: dict[int, set[tuple[int, int]]] = {}
+    out = np.zeros(len(plans), dtype=np.int64)
+    for row, plan in enumerate(plans):
+        topo = data.topo(row)
+        joined = edges.setdefault(id(topo), set(map(tuple, topo.edges.tolist())))
+        hops = zip(plan[:-1].tolist(), plan[1:].tolist(), strict=True)
+        out[row] = sum(a != b and (a, b) not in joined for a, b in hops)
+    return out
+
+
 @torch.no_grad()
 def plan_attention(model: CMTP, data: PlannerData, row: int, plan: np.ndarray) -> np.ndarray:
     """First cross-modal layer's attention [len(plan), words] from the plan's nodes onto the
@@ -192,21 +211,22 @@ def markdown_table(rows: list[dict[str, Any]], splits: tuple[str, ...], confiden
     models = list(dict.fromkeys(r["model"] for r in rows))
     kinds = list(dict.fromkeys(r["map"] for r in rows))
     index = {(r["model"], r["map"], r["split"]): r for r in rows}
-    head = (
-        "| Map | Model | "
-        + " | ".join(f"{s} {m}" for s in splits for m in ("SR % ↑", "OS % ↑", "NE m ↓"))
-        + " |"
-    )
-    lines = [head, "|" + "---|" * (2 + 3 * len(splits))]
+    head = "| Map | Model | " + " | ".join(f"{s} {m}" for s in splits for m in TABLE_METRICS) + " |"
+    lines = [head, "|" + "---|" * (2 + len(TABLE_METRICS) * len(splits))]
     for kind in kinds:
         for model in models:
             cells = []
             for split in splits:
                 r = index.get((model, kind, split))
                 cells += (
-                    ["n/a"] * 3
+                    ["n/a"] * len(TABLE_METRICS)
                     if r is None
-                    else [_cell(r, "sr", True), _cell(r, "os", True), _cell(r, "ne", False)]
+                    else [
+                        _cell(r, "sr", True),
+                        _cell(r, "os", True),
+                        _cell(r, "ne", False),
+                        _cell(r, "off_edge_plans", True),
+                    ]
                 )
             lines.append(f"| {KIND_LABELS.get(kind, kind)} | {model} | " + " | ".join(cells) + " |")
     episodes = sorted({(r["map"], r["split"], r["episodes"]) for r in rows})
@@ -214,7 +234,8 @@ def markdown_table(rows: list[dict[str, Any]], splits: tuple[str, ...], confiden
     lines += [
         "",
         f"Values: mean [{confidence:.0%} interval] (Wilson for SR / OS, bootstrap for "
-        f"NE). Episodes: {counts}. CMTP-NS never stops, so its SR and NE are '-'.",
+        f"NE). Episodes: {counts}. CMTP-NS never stops, so its SR and NE are '-'. Off-edge: "
+        "plans with a hop between nodes no map edge joins.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -304,6 +325,8 @@ def evaluate_planners(
                     config.bootstrap_resamples,
                     keep,
                 )
+                off = off_edge_hops(data, plans)
+                crossing = int((off > 0).sum())
                 rows.append(
                     {
                         "model": entry.name,
@@ -315,6 +338,12 @@ def evaluate_planners(
                         "beam_width": pcfg.beam_width,
                         "trained_on": meta["map_kind"],
                         **summary,
+                        "off_edge_plans": crossing / len(plans),
+                        "off_edge_plans_ci": list(
+                            wilson_interval(crossing, len(plans), config.confidence)
+                        ),
+                        "off_edge_hops": int(off.sum()),
+                        "hops": int(sum(len(p) - 1 for p in plans)),
                     }
                 )
                 plans_out.setdefault(entry.name, {}).setdefault(kind, {})[split] = {
