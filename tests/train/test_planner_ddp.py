@@ -20,11 +20,13 @@ from topovln.tracking import Run, run_recipe
 from topovln.train.planner_synthetic import TINY_PLANNER
 
 ROOT = Path(__file__).resolve().parents[2]
-# Measured here (2 CPU cores): the largest per-step gap of two ranks vs one process was 1.1e-3;
-# one process fed each batch's rows in reverse order drifts as far (1.2e-3), while ranks that
-# skip the gradient all-reduce drift 2e-2 to 1.2e-1 (the float32 planner amplifies summation
-# order, so its curve cannot match more closely than the order of its sums allows).
-LOSS_TOLERANCE = 5e-3
+# Per-step loss gaps of two ranks against one process. The float32 planner amplifies summation
+# order through AdamW's early sign-like updates, so the gap grows with the steps and with the
+# machine's kernels: at most 1.1e-3 on one 2-core machine, 2e-4 at step 2 and 8.4e-3 at step 5 on
+# another (where ranks that skip the gradient all-reduce gave 2.2e-2 at step 2 and 4.7e-2 to
+# 1.1e-1 after). Step 2, one update after one all-reduce, separates the two by 100x.
+STEP2_TOLERANCE = 2e-3
+LOSS_TOLERANCE = 2e-2
 
 
 def relative(a: torch.Tensor, b: torch.Tensor) -> float:
@@ -75,6 +77,7 @@ def test_two_ranks_train_the_planner_like_one_process(recipe, torchrun, tmp_path
     a, b = losses(one), losses(two)
     assert sorted(a) == sorted(b) == list(range(1, 6))  # the same 5 global batches
     assert abs(a[1] - b[1]) < 1e-5  # the same weights see the same first batch
+    assert abs(a[2] - b[2]) < STEP2_TOLERANCE  # one update from the all-reduced gradients
     assert max(abs(a[s] - b[s]) for s in a) < LOSS_TOLERANCE
     summary = json.loads((two / "summary.json").read_text())
     assert summary["ranks"] == 2 and summary["train_samples"] == 26
