@@ -181,8 +181,8 @@ def test_beam_width_entries_decode_with_their_beam(trained, evaluated, tmp_path)
     for episode_id, plan in plans["CMTP-b3"]["ag"]["val_seen"].items():
         assert plan[0] == starts[episode_id].node_path("ag")[0]
     gnn = PlannerModelEntry("GNN-b3", str(root / "GNN.pt"), beam_width=3)
+    cfg = eval_config(root, models=(gnn,), attention_model=None)
     with pytest.raises(ValueError, match="'GNN-b3'.*beam search applies to the cmtp variants"):
-        cfg = eval_config(root, models=(gnn,), attention_model=None)
         evaluate_planners(cfg, source, tmp_path / "g", seed=0)
     with pytest.raises(ValueError, match="beam_width=0 must be null or an integer >= 1"):
         PlannerModelEntry("CMTP", "x.pt", beam_width=0)
