@@ -118,6 +118,7 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"n_heads": 3}, "n_heads=3"),
         ({"gnn_out_dim": 64}, "gnn_out_dim=64"),
         ({"dropout": 1.0}, "dropout=1.0"),
+        ({"node_feat_dropout": -0.1}, "node_feat_dropout=-0.1"),
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
@@ -186,6 +187,25 @@ def test_gnn_ignores_padding_even_in_batchnorm(mode: str) -> None:
     mask = td[keys.MAP_NODE_MASK]
     torch.testing.assert_close(out_padded[:, : mask.shape[1]], out)
     assert (out_padded[:, mask.shape[1] :] == 0).all() and (out[~mask] == 0).all()
+
+
+def test_node_feature_dropout_acts_in_training_only() -> None:
+    td = random_batch(1)
+    torch.manual_seed(0)
+    plain = GNN(cpu_config())
+    torch.manual_seed(0)
+    dropped = GNN(cpu_config(node_feat_dropout=0.5))
+    # Same weights; at eval the dropout is the identity.
+    torch.testing.assert_close(dropped.eval()(*graph_args(td)), plain.eval()(*graph_args(td)))
+    dropped.train()
+    torch.manual_seed(1)
+    first = dropped(*graph_args(td))
+    torch.manual_seed(2)
+    assert not torch.allclose(first, dropped(*graph_args(td)))
+    # At 0 no dropout module draws from the RNG: training outputs repeat without reseeding.
+    plain.train()
+    torch.testing.assert_close(plain(*graph_args(td)), plain(*graph_args(td)))
+    assert not any(isinstance(m, torch.nn.Dropout) for m in plain.modules())
 
 
 def test_gnn_training_needs_two_graphs() -> None:

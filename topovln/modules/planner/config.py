@@ -64,6 +64,10 @@ class PlannerConfig:
     cross_layers: int = 5
     # Dropout probability in embeddings, attention outputs and feed-forward sub-layers.
     dropout: float = 0.1
+    # Dropout on the input node features ("map", "node_feat") before the GNN, in training only:
+    # each feature of each node is zeroed with this probability (the rest scaled up), so the
+    # model cannot key its plans on a training house's exact node features. 0: none.
+    node_feat_dropout: float = 0.0
     # Dropout on the attention probabilities (LXMERT: 0.1). On a CPU it draws a mask per
     # attention map and rules out the fused attention kernel: the cpu preset uses 0.
     attention_dropout: float = 0.1
@@ -97,7 +101,7 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.n_heads={self.n_heads!r}: must divide d_model={self.d_model!r}"
             )
-        for name in ("dropout", "attention_dropout"):
+        for name in ("dropout", "attention_dropout", "node_feat_dropout"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"PlannerConfig.{name}={getattr(self, name)!r}: must be in [0, 1)")
         if not 0.0 < self.stop_bce_weight < 1.0:

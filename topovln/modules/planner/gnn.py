@@ -117,6 +117,9 @@ class GNN(nn.Module):
             if c.node_feat_dim != c.gnn_node_dim
             else nn.Identity()
         )
+        # nn.Identity at 0 keeps the RNG stream (and so every earlier run) unchanged.
+        p = c.node_feat_dropout
+        self.feat_drop = nn.Dropout(p) if p else nn.Identity()
         self.edge_embed = nn.Embedding(c.n_edge_cat, c.gnn_edge_in_dim)
         # Without it the caller supplies the global feature (the GNN baseline's instruction).
         self.global_embed = nn.Parameter(torch.randn(c.gnn_global_dim)) if learned_global else None
@@ -172,7 +175,7 @@ class GNN(nn.Module):
                 f"expected 0..{n_cat - 1} (n_edge_cat)"
             )
         g = FlatGraph.from_padded(node_mask, edge_index, edge_mask)
-        v = self.embed_nodes(node_feat)
+        v = self.embed_nodes(self.feat_drop(node_feat))
         if node_offset is not None:
             v = v + node_offset
         v = v[node_mask]
