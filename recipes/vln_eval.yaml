@@ -6,6 +6,7 @@
 # agents: recipes/e2e_seq2seq.yaml, recipes/e2e_cma.yaml export models/e2e/*.pt), then:
 #   topovln run recipes/vln_eval.yaml
 #   topovln run recipes/vln_eval.yaml episodes=20 splits=[val_unseen]     # a quick look
+#   topovln run recipes/vln_eval.yaml episode_stride=15 splits=[val_unseen]   # every 15th episode
 #   topovln run recipes/vln_eval.yaml collector.backend=ray workers=16     # on Ray actors
 # The run directory gets results.json, table.md, predictions/ (VLN-CE leaderboard format),
 # images/vln/ and videos/vln/. Rows with shortest_path or expert use privileged information:

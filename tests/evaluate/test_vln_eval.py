@@ -377,3 +377,25 @@ def test_auto_runs_the_agents_in_the_workers_on_the_cpu():
     assert not in_workers(VLNEvalConfig(backend="serial"), cpu)
     assert in_workers(VLNEvalConfig(collector=CollectorBackend(backend="ray")), gpu)
     assert not in_workers(VLNEvalConfig(inference="driver"), cpu)
+
+
+def test_episode_stride_spreads_a_subset_over_the_split():
+    from types import SimpleNamespace
+
+    from topovln.evaluate.vln import VLNEvalConfig, _selected
+
+    class Source:
+        def episodes(self, split):
+            return [SimpleNamespace(episode_id=i) for i in range(100, 200)]
+
+    def ids(**settings):
+        return [ep.episode_id for ep in _selected(Source(), "val_unseen", VLNEvalConfig(**settings))]
+
+    assert ids(episode_stride=30) == [100, 130, 160, 190]
+    # A stride of half holds the other's episodes: more episodes keep the earlier ones.
+    assert set(ids(episode_stride=30)) < set(ids(episode_stride=15))
+    assert ids(episode_stride=15, episodes=2) == [100, 115]
+    assert ids(episode_ids=[101, 102, 150, 199], episode_stride=2) == [101, 150]
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="episode_stride"):
+            VLNEvalConfig(episode_stride=bad)

@@ -150,6 +150,9 @@ class VLNEvalConfig:
     """The first this many episodes of each split (0: all)."""
     episode_ids: tuple[int, ...] = ()
     """Only these episodes (empty: as ``episodes`` says)."""
+    episode_stride: int = 1
+    """Every this-many-th of the selected episodes, in file order, before ``episodes`` caps
+    them: a subset spread over all of a split's houses (1: every episode)."""
     max_steps: int = 500
     """Actions before an episode is truncated (VLN-CE: 500)."""
     sliding: bool = True
@@ -185,6 +188,14 @@ class VLNEvalConfig:
 
     def __post_init__(self) -> None:
         check_device(self)
+        if (
+            not isinstance(self.episode_stride, int)
+            or isinstance(self.episode_stride, bool)
+            or self.episode_stride < 1
+        ):
+            raise ValueError(
+                f"VLNEvalConfig.episode_stride={self.episode_stride!r}: expected an integer >= 1"
+            )
         for name, values, allowed in (
             ("kinds", self.kinds, MAP_KINDS),
             ("splits", self.splits, SPLITS),
@@ -723,6 +734,7 @@ def _selected(source: DatasetMaps, split: str, config: VLNEvalConfig) -> list[Ep
                 f"vln_eval: episode ids {missing} are not in split {split!r} of {config.dataset}"
             )
         episodes = [ep for ep in episodes if ep.episode_id in wanted]
+    episodes = episodes[:: config.episode_stride]
     return episodes[: config.episodes] if config.episodes else episodes
 
 
