@@ -149,6 +149,30 @@ def test_evaluation_writes_results_for_every_setting_map_and_split(
         )
 
 
+def test_sector_scores_on_fresh_expert_samples(small_env, untrained_controller, tmp_path):
+    cfg = ControllerEvalConfig(
+        checkpoint=str(untrained_controller),
+        env=small_env,
+        seen_scenes=(3,),
+        unseen_scenes=(3,),
+        episodes=0,
+        sector_samples=30,
+        backend="serial",
+    )
+    assert evaluate_controller(cfg, tmp_path / "run", seed=0) == []
+    sectors = json.loads((tmp_path / "run" / "sectors.json").read_text())
+    assert [r["split"] for r in sectors] == ["seen", "unseen"]
+    for r in sectors:
+        assert r["scenes"] == [3] and r["samples"] >= 30
+        assert 0 <= r["phi_accuracy"] <= r["phi_within1"] <= 1 and r["rho_abs_error"] > 0
+    # One house and one seed: the same samples, so the same scores.
+    assert sectors[0] | {"split": "unseen"} == sectors[1]
+    table = (tmp_path / "run" / "table.md").read_text()
+    assert table.startswith("C_high on fresh expert samples") and "| seen | 1 |" in table
+    with pytest.raises(ValueError, match="nothing to measure"):
+        replace(cfg, sector_samples=0)
+
+
 class NodeReader(torch.nn.Module):
     """C_high double: aims at the sector numbered like the subgoal panorama's painted node id."""
 

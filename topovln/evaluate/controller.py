@@ -43,7 +43,7 @@ from topovln.modules.controller import ControllerConfig, HighLevelController
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.policies import build_controller_policy
 from topovln.train.collection import ExpertLocalisation, task_envs
-from topovln.train.controller import DaggerConfig
+from topovln.train.controller import DaggerConfig, accuracy, expert_samples
 from topovln.train.rollouts import EpisodeResult, run_episodes
 from topovln.viz.controller import episode_picture
 from topovln.world import generate_house
@@ -83,7 +83,12 @@ class ControllerEvalConfig:
     unseen_scenes: tuple[int, ...] = (10000, 10001)
     """Houses never trained on (the dataset's val_unseen seeds)."""
     episodes: int = 10
-    """Episodes per (house, task) and setting."""
+    """Episodes per (house, task) and setting (0: none, with ``sector_samples`` only)."""
+    sector_samples: int = 0
+    """Also score C_high alone on this many fresh expert samples a split (the expert follows
+    the tasks, drawn with the run's seed; no DAgger run draws these): sector accuracy, within
+    one sector, distance error, in ``sectors.json`` and table.md. Seen against unseen houses
+    tells whether C_high's localisation fails beyond its training houses only. 0: not scored."""
     sigma2s: tuple[float | None, ...] = (None, 5.0, 3.0, 2.0)
     """Bias settings; null is "unbiased"."""
     localisation_threshold: float | None = None
@@ -113,10 +118,14 @@ class ControllerEvalConfig:
             )
         if not self.seen_scenes and not self.unseen_scenes:
             raise ValueError("ControllerEvalConfig: seen_scenes and unseen_scenes are both empty")
-        if self.episodes < 1 or self.pictures < 0:
+        if self.episodes < 0 or self.sector_samples < 0 or self.pictures < 0:
             raise ValueError(
-                f"ControllerEvalConfig: episodes={self.episodes} must be >= 1 and "
-                f"pictures={self.pictures} >= 0"
+                f"ControllerEvalConfig: episodes={self.episodes}, sector_samples="
+                f"{self.sector_samples} and pictures={self.pictures} must be >= 0"
+            )
+        if not self.episodes and not self.sector_samples:
+            raise ValueError(
+                "ControllerEvalConfig: episodes and sector_samples are both 0: nothing to measure"
             )
         if not self.sigma2s or any(s is not None and not s > 0 for s in self.sigma2s):
             raise ValueError(
@@ -139,7 +148,8 @@ class ControllerEvalConfig:
 
 
 def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) -> list[dict]:
-    """Run every setting on every split; write results.json, table.md and pictures."""
+    """Run every setting on every split; write results.json, table.md and pictures (and with
+    ``sector_samples``, sectors.json). Returns results.json's rows."""
     out_dir = Path(out_dir)
     ctrl_cfg, c_high = load_controller(config.checkpoint)
     if config.localisation_threshold is not None:
@@ -148,8 +158,13 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
         ctrl_cfg = replace(ctrl_cfg, rotation_ensemble=config.rotation_ensemble)
     device = resolve_device(config.device)
     rows: list[dict[str, Any]] = []
+    sectors: list[dict[str, Any]] = []
     for split, scenes in zip(SPLITS, (config.seen_scenes, config.unseen_scenes), strict=True):
         if not scenes:
+            continue
+        if config.sector_samples:
+            sectors.append(sector_scores(config, ctrl_cfg, c_high, split, scenes, seed))
+        if not config.episodes:
             continue
         env = task_envs(config.env, scenes, config.backend, labels=config.oracle == "controller")
         try:
@@ -164,8 +179,49 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
         finally:
             env.close()
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
-    atomic_write_text(out_dir / "table.md", results_table(rows))
+    table = results_table(rows) if rows else ""
+    if sectors:
+        atomic_write_text(out_dir / "sectors.json", json.dumps(sectors, indent=1) + "\n")
+        table += ("\n" if table else "") + sectors_table(sectors)
+    atomic_write_text(out_dir / "table.md", table)
     return rows
+
+
+def sector_scores(
+    config: ControllerEvalConfig,
+    ctrl_cfg: ControllerConfig,
+    c_high: HighLevelController,
+    split: str,
+    scenes: tuple[int, ...],
+    seed: int,
+) -> dict[str, Any]:
+    """C_high's accuracy on ``config.sector_samples`` fresh expert samples in ``scenes``."""
+    dagger = replace(DaggerConfig.preset("cpu"), controller=ctrl_cfg, env=config.env)
+    samples = expert_samples(dagger, scenes, config.sector_samples, seed)
+    device = next(c_high.parameters()).device  # where an earlier split's episodes moved it
+    scores = accuracy(c_high.eval(), samples.to(device), "sector")
+    return {
+        "split": split,
+        "scenes": list(scenes),
+        "samples": len(samples),
+        **{name.removeprefix("sector_"): value for name, value in scores.items()},
+    }
+
+
+def sectors_table(sectors: list[dict[str, Any]]) -> str:
+    """C_high alone on fresh expert samples, one line a split."""
+    lines = [
+        "C_high on fresh expert samples",
+        "",
+        "| split | houses | samples | sector accuracy % | within one sector % | distance error m |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {r['split']} | {len(r['scenes'])} | {r['samples']} | {100 * r['phi_accuracy']:.1f} "
+        f"| {100 * r['phi_within1']:.1f} | {r['rho_abs_error']:.3f} |"
+        for r in sectors
+    ]
+    return "\n".join(lines) + "\n"
 
 
 class ExpertDirections(nn.Module):

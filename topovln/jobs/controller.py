@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -68,4 +69,9 @@ def run_controller_eval(recipe: Recipe[ControllerEvalConfig], run: Run) -> dict[
         store.get(generate_house(seed), scene_id(seed), cfg.env.maps_seed)
     rows = evaluate_controller(cfg, run.dir, recipe.seed)
     print((run.dir / "table.md").read_text())
-    return {f"{r['setting']}/{r['map']}/{r['split']}": r["success"] for r in rows}
+    summary = {f"{r['setting']}/{r['map']}/{r['split']}": r["success"] for r in rows}
+    sectors = run.dir / "sectors.json"
+    if sectors.exists():
+        for r in json.loads(sectors.read_text()):
+            summary[f"sectors/{r['split']}/phi_accuracy"] = r["phi_accuracy"]
+    return summary
