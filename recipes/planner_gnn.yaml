@@ -14,6 +14,7 @@ tracking: {backends: [csv, wandb]}
 dataset: data/topovln-r2r
 maps_cache: cache/maps
 map_kind: both
-planner: {variant: gnn}
+# dropout 0.1 (the cpu preset: 0, CMTP's setting): how the GNN of Table 1 was trained
+planner: {variant: gnn, dropout: 0.1}
 select: best      # the epoch of best val_seen SR (OS for cmtp_ns); never val_unseen
 export: models/planner/gnn.pt

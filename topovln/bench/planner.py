@@ -9,10 +9,10 @@ cost). Everything is measured in this one process, on ``--device`` with torch's 
   throughputs by it);
 - ``cmtp_train_episodes_per_s``: CMTP training as the preset trains it
   (``PlannerTrainConfig.preset``: plan steps sampled per path, bucketed batches, the planner
-  preset's attention dropout), forward + backward + AdamW, batch 16;
+  preset's dropout), forward + backward + AdamW, batch 16;
 - ``cmtp_exact_train_episodes_per_s``: every plan step of every path, unbucketed batches,
-  attention dropout 0.1 (exact teacher forcing as the paper trains), and ``cmtp_speedup``, the
-  ratio of the two;
+  dropout and attention dropout 0.1 (exact teacher forcing as the paper trains), and
+  ``cmtp_speedup``, the ratio of the two;
 - ``gnn_train_episodes_per_s``: the GNN baseline (one goal prediction per episode), on the
   preset's bucketed batches;
 
@@ -152,7 +152,7 @@ def bench_planner(
     samples = real_batches_data(source, cfg, seed)
     order = [r for r, _ in samples.batches(BATCH, np.random.default_rng(seed), train.bucket_pool)]
     plain = [r for r, _ in samples.batches(BATCH, np.random.default_rng(seed))]
-    exact = replace(cfg, attention_dropout=0.1)
+    exact = replace(cfg, dropout=0.1, attention_dropout=0.1)
     gflops = matmul_gflops(dev)
     rates = _train_rates(
         {
@@ -177,6 +177,7 @@ def bench_planner(
         "map_nodes_mean": float(np.mean([samples.topo(r).num_nodes for r in range(len(samples))])),
         "prefixes_per_path": train.prefixes_per_path,
         "bucket_pool": train.bucket_pool,
+        "dropout": cfg.dropout,
         "attention_dropout": cfg.attention_dropout,
         "matmul_gflops": gflops,
         "cmtp_train_episodes_per_s": fast,

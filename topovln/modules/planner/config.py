@@ -160,6 +160,9 @@ PRESETS: dict[str, PlannerConfig] = {
         lang_layers=2,
         map_layers=1,
         cross_layers=2,
+        # Trained from scratch for 3 epochs, the cpu CMTP reached 63.3% val_seen SR without
+        # dropout against 57.1% with 0.1 (README, Table 1); the GNN recipe sets 0.1.
+        dropout=0.0,
         attention_dropout=0.0,
     ),
 }
