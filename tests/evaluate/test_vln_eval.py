@@ -389,7 +389,8 @@ def test_episode_stride_spreads_a_subset_over_the_split():
             return [SimpleNamespace(episode_id=i) for i in range(100, 200)]
 
     def ids(**settings):
-        return [ep.episode_id for ep in _selected(Source(), "val_unseen", VLNEvalConfig(**settings))]
+        chosen = _selected(Source(), "val_unseen", VLNEvalConfig(**settings))
+        return [ep.episode_id for ep in chosen]
 
     assert ids(episode_stride=30) == [100, 130, 160, 190]
     # A stride of half holds the other's episodes: more episodes keep the earlier ones.

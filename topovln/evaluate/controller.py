@@ -13,7 +13,8 @@ diagnostics ``oscillations``, ``reversals``, ``premature_advances``, ``collision
 ``path_length``, ``distance_to_goal``, ``shortest_path`` (of the task) and ``progress`` (plan
 nodes reached / nodes after the start)), ``table.md`` (Table 2's layout: success in percent,
 seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and panoramas with the
-chosen direction).
+chosen direction). With ``sector_samples``, ``sectors.json`` scores C_high alone on fresh expert
+samples of each split (sector accuracy, within one sector, distance error).
 
 Example:
     >>> cfg = ControllerEvalConfig(checkpoint="runs/controller_dagger-.../controller.pt")
@@ -86,8 +87,9 @@ class ControllerEvalConfig:
     """Episodes per (house, task) and setting (0: none, with ``sector_samples`` only)."""
     sector_samples: int = 0
     """Also score C_high alone on this many fresh expert samples a split (the expert follows
-    the tasks, drawn with the run's seed; no DAgger run draws these): sector accuracy, within
-    one sector, distance error, in ``sectors.json`` and table.md. Seen against unseen houses
+    tasks drawn with this run's seed; DAgger's collection draws its tasks from other seeds, so
+    no training saw them): sector accuracy, within one sector, distance error, in
+    ``sectors.json`` and table.md. Seen against unseen houses
     tells whether C_high's localisation fails beyond its training houses only. 0: not scored."""
     sigma2s: tuple[float | None, ...] = (None, 5.0, 3.0, 2.0)
     """Bias settings; null is "unbiased"."""
