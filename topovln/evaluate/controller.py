@@ -38,6 +38,7 @@ from torch import nn
 from topovln import keys
 from topovln.devices import check_device, resolve_device
 from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
+from topovln.errors import require_at_least
 from topovln.evaluate.metrics import spl, wilson_interval
 from topovln.io import atomic_write_text
 from topovln.modules.controller import ControllerConfig, HighLevelController
@@ -120,11 +121,7 @@ class ControllerEvalConfig:
             )
         if not self.seen_scenes and not self.unseen_scenes:
             raise ValueError("ControllerEvalConfig: seen_scenes and unseen_scenes are both empty")
-        if self.episodes < 0 or self.sector_samples < 0 or self.pictures < 0:
-            raise ValueError(
-                f"ControllerEvalConfig: episodes={self.episodes}, sector_samples="
-                f"{self.sector_samples} and pictures={self.pictures} must be >= 0"
-            )
+        require_at_least(self, 0, "episodes", "sector_samples", "pictures")
         if not self.episodes and not self.sector_samples:
             raise ValueError(
                 "ControllerEvalConfig: episodes and sector_samples are both 0: nothing to measure"

@@ -68,6 +68,7 @@ from topovln.envs.rollout import (
     rollout_episodes,
 )
 from topovln.envs.vln import VLNEnv, VLNEnvConfig, episodes_of_worker
+from topovln.errors import require_at_least
 from topovln.evaluate.metrics import (
     DTW_THRESHOLD,
     bootstrap_interval,
@@ -188,14 +189,11 @@ class VLNEvalConfig:
 
     def __post_init__(self) -> None:
         check_device(self)
-        if (
-            not isinstance(self.episode_stride, int)
-            or isinstance(self.episode_stride, bool)
-            or self.episode_stride < 1
-        ):
+        if isinstance(self.episode_stride, bool) or not isinstance(self.episode_stride, int):
             raise ValueError(
-                f"VLNEvalConfig.episode_stride={self.episode_stride!r}: expected an integer >= 1"
+                f"VLNEvalConfig.episode_stride={self.episode_stride!r}: expected an integer"
             )
+        require_at_least(self, 1, "episode_stride")
         for name, values, allowed in (
             ("kinds", self.kinds, MAP_KINDS),
             ("splits", self.splits, SPLITS),
