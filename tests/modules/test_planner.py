@@ -25,6 +25,7 @@ from topovln.modules.planner import (
     param_groups,
 )
 from topovln.modules.planner.actions import action_log_probs, choose_actions
+from topovln.modules.planner.cmtp import hop_distance
 from topovln.modules.planner.decoding import beam_search, greedy_decode
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import step_loss
@@ -119,6 +120,7 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"gnn_out_dim": 64}, "gnn_out_dim=64"),
         ({"dropout": 1.0}, "dropout=1.0"),
         ({"node_feat_dropout": -0.1}, "node_feat_dropout=-0.1"),
+        ({"hop_bins": -1}, "hop_bins=-1"),
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
@@ -275,11 +277,14 @@ def test_shapes_for_every_variant(variant: str) -> None:
     assert ((nodes >= 0).sum(1) == length).all()
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_padding_does_not_change_outputs(variant: str) -> None:
+@pytest.mark.parametrize(
+    ("variant", "hop_bins"), [(v, 0) for v in VARIANTS] + [("cmtp", 3), ("cmtp_ns", 3)]
+)
+def test_padding_does_not_change_outputs(variant: str, hop_bins: int) -> None:
     td = random_batch(4)
     padded = padded_like(td, pad=5, seed=5)
-    model = build_planner(cpu_config(variant=variant)).eval()
+    extra = {"hop_bins": hop_bins} if hop_bins else {}
+    model = build_planner(cpu_config(variant=variant, **extra)).eval()
     a, b = model.forward_teacher_forced(td), model.forward_teacher_forced(padded)
     n = td[keys.MAP_NODE_MASK].shape[1]
     torch.testing.assert_close(a.loss, b.loss)
@@ -295,10 +300,12 @@ def test_padding_does_not_change_outputs(variant: str) -> None:
     assert torch.equal(plan_a, plan_b)
 
 
-@pytest.mark.parametrize("variant", CMTP_VARIANTS)
-def test_teacher_forced_logits_equal_step_by_step(variant: str) -> None:
+@pytest.mark.parametrize(
+    ("variant", "hop_bins"), [(v, 0) for v in CMTP_VARIANTS] + [("cmtp", 2), ("cmtp_r", 4)]
+)
+def test_teacher_forced_logits_equal_step_by_step(variant: str, hop_bins: int) -> None:
     td = random_batch(6, t_max=4)
-    model = build_planner(cpu_config(variant=variant)).eval()
+    model = build_planner(cpu_config(variant=variant, hop_bins=hop_bins)).eval()
     out = model.forward_teacher_forced(td)
     inputs = PlannerInputs.from_tensordict(td)
     path = td[PLAN_TARGET]
@@ -322,6 +329,21 @@ def test_teacher_forced_targets_per_variant() -> None:
         for i, t in enumerate(length.tolist()):
             expect = path[i, 1:t].tolist() + ([] if variant == "cmtp_ns" else [n])
             assert out.target[i][out.step_mask[i]].tolist() == expect
+
+
+@pytest.mark.parametrize("bins", [1, 2, 4])
+def test_hop_distance_is_fewest_hops_clipped_at_bins(bins: int) -> None:
+    rng = np.random.default_rng(3)
+    n, k = 9, 6
+    adjacency = torch.from_numpy(rng.random((k, n, n)) < 0.15)
+    source = torch.from_numpy(rng.integers(0, n, k))
+    hops = hop_distance(adjacency, source, bins)
+    for row in range(k):
+        graph = nx.DiGraph(adjacency[row].nonzero().tolist())
+        graph.add_nodes_from(range(n))
+        exact = nx.single_source_shortest_path_length(graph, int(source[row]))
+        expect = [min(exact.get(j, bins), bins) for j in range(n)]
+        assert hops[row].tolist() == expect
 
 
 # --- neighbours_only ------------------------------------------------------------------------

@@ -6,6 +6,8 @@ The GNN and the language encoder do not depend on the plan so far; `encode` runs
 Design choices the paper leaves open:
 - The map input is LayerNorm(GNN node feature + trajectory position embedding); a node visited
   more than once carries the position of its latest visit. Row 0 of the table is E_NT.
+  With hop_bins > 0 (an addition to the paper), a hop-distance embedding from the plan's last
+  node joins the sum.
 - The [STOP] token (cmtp, cmtp_bce) is a learned vector appended to the map sequence before the
   map encoder, so it attends to the map there and to the instruction in the cross-modal layers.
 - With neighbours_only, cmtp_r may also repeat its last node (its stop action) and cmtp_ns
@@ -40,6 +42,7 @@ class Context:
     lang: torch.Tensor  # float [K, L, d]: encoded instruction
     lang_mask: torch.Tensor  # bool [K, L]
     adjacency: torch.Tensor | None  # bool [K, N, N]: adjacency[k, i, j] = edge i -> j
+    # (built when neighbours_only or hop_bins need it)
 
     def select(self, rows: torch.Tensor) -> Context:
         """The context of batch rows `rows` (int64 [K'], repeats allowed)."""
@@ -74,6 +77,30 @@ class TeacherForcedOutput:
     step_mask: torch.Tensor  # bool [B, T]
 
 
+def hop_distance(adjacency: torch.Tensor, source: torch.Tensor, bins: int) -> torch.Tensor:
+    """Fewest-hop distance over directed edges from `source` (int64 [K]) to every node.
+
+    adjacency: bool [K, N, N] (adjacency[k, i, j] = edge i -> j). Returns int64 [K, N]: the exact
+    distance below `bins`, `bins` for farther or unreachable nodes (breadth-first, `bins` - 1
+    frontier expansions, so the cost does not grow with the map's diameter).
+
+    Example:
+        >>> a = torch.zeros(1, 3, 3, dtype=torch.bool); a[0, 0, 1] = a[0, 1, 2] = True
+        >>> hop_distance(a, torch.tensor([0]), 4).tolist()
+        [[0, 1, 2]]
+    """
+    k, n, _ = adjacency.shape
+    reached = nn.functional.one_hot(source, n).bool()
+    hops = torch.full((k, n), bins, dtype=torch.int64, device=adjacency.device)
+    hops[reached] = 0
+    frontier, edges = reached, adjacency.float()
+    for h in range(1, bins):
+        frontier = (torch.bmm(frontier.float()[:, None], edges)[:, 0] > 0) & ~reached
+        hops[frontier] = h
+        reached = reached | frontier
+    return hops
+
+
 class CMTP(nn.Module):
     """The cross-modal transformer planner for variants cmtp, cmtp_bce, cmtp_r and cmtp_ns.
 
@@ -90,6 +117,7 @@ class CMTP(nn.Module):
         self.gnn = GNN(c)
         self.language = LanguageEncoder(c)
         self.traj_pos = nn.Embedding(c.n_traj_positions + 1, c.d_model)
+        self.hop_embed = nn.Embedding(c.hop_bins + 1, c.d_model) if c.hop_bins else None
         self.map_norm = nn.LayerNorm(c.d_model)
         self.map_drop = nn.Dropout(c.dropout)
         self.stop_token = nn.Parameter(torch.randn(c.d_model)) if c.has_stop_token else None
@@ -105,7 +133,7 @@ class CMTP(nn.Module):
             inputs.node_feat, inputs.node_mask, inputs.edge_index, inputs.edge_cat, inputs.edge_mask
         )
         adjacency = None
-        if self.config.neighbours_only:
+        if self.config.neighbours_only or self.config.hop_bins:
             b, n = inputs.node_mask.shape
             adjacency = inputs.node_mask.new_zeros(b, n, n)
             rows = inputs.edge_mask.nonzero()[:, 0]
@@ -129,7 +157,11 @@ class CMTP(nn.Module):
         pos_ids = prefix.new_zeros(k, n).scatter_reduce(
             1, prefix.clamp(min=0), position * on_path, reduce="amax"
         )
-        x = self.map_drop(self.map_norm(context.nodes + self.traj_pos(pos_ids)))
+        last = prefix.gather(1, (on_path.sum(1, keepdim=True) - 1).clamp(min=0)).squeeze(1)
+        x = context.nodes + self.traj_pos(pos_ids)
+        if self.hop_embed is not None:
+            x = x + self.hop_embed(hop_distance(context.adjacency, last, self.config.hop_bins))
+        x = self.map_drop(self.map_norm(x))
         mask = context.node_mask
         if self.stop_token is not None:
             x = torch.cat([x, self.stop_token.expand(k, 1, -1)], 1)
@@ -137,9 +169,8 @@ class CMTP(nn.Module):
         x = self.map_encoder(x, mask)
         x, attention = self.cross(context.lang, context.lang_mask, x, mask, return_attention)
         logits = self.head(x).squeeze(-1)
-        last = prefix.gather(1, (on_path.sum(1, keepdim=True) - 1).clamp(min=0)).squeeze(1)
         allowed = context.node_mask
-        if context.adjacency is not None:
+        if self.config.neighbours_only:
             rows = torch.arange(k, device=prefix.device)
             neighbours = context.adjacency[rows, last]
             # cmtp_r stops by repeating its last node; cmtp_ns may only wait at a dead end.

@@ -73,6 +73,12 @@ class PlannerConfig:
     attention_dropout: float = 0.1
     # Learned trajectory position embeddings (the longest plan prefix the model accepts).
     n_traj_positions: int = 32
+    # Hop-distance embeddings (not in the paper; 0 = off): each map token also gets a learned
+    # embedding of its fewest-hop distance over the directed edges from the plan's last node,
+    # 0 .. hop_bins - 1 exactly, hop_bins for farther or unreachable nodes. It tells the
+    # planner which nodes the next step can reach, which its node features alone leave it to
+    # infer house by house.
+    hop_bins: int = 0
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
     max_steps: int = 20
     # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
@@ -94,9 +100,10 @@ class PlannerConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"PlannerConfig.{name}={value!r}: must be an integer >= 1")
-        m = self.map_layers
-        if not isinstance(m, int) or isinstance(m, bool) or m < 0:
-            raise ValueError(f"PlannerConfig.map_layers={m!r}: must be an integer >= 0")
+        for name in ("map_layers", "hop_bins"):
+            m = getattr(self, name)
+            if not isinstance(m, int) or isinstance(m, bool) or m < 0:
+                raise ValueError(f"PlannerConfig.{name}={m!r}: must be an integer >= 0")
         if self.d_model % self.n_heads:
             raise ValueError(
                 f"PlannerConfig.n_heads={self.n_heads!r}: must divide d_model={self.d_model!r}"
