@@ -25,7 +25,7 @@ from topovln.modules.planner import (
     param_groups,
 )
 from topovln.modules.planner.actions import action_log_probs, choose_actions
-from topovln.modules.planner.cmtp import hop_distance
+from topovln.modules.planner.cmtp import N_TURN_IDS, hop_distance, turn_ids
 from topovln.modules.planner.decoding import beam_search, greedy_decode
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import step_loss
@@ -121,6 +121,7 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"dropout": 1.0}, "dropout=1.0"),
         ({"node_feat_dropout": -0.1}, "node_feat_dropout=-0.1"),
         ({"hop_bins": -1}, "hop_bins=-1"),
+        ({"turn_embedding": 1}, "turn_embedding=1"),
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
@@ -277,14 +278,19 @@ def test_shapes_for_every_variant(variant: str) -> None:
     assert ((nodes >= 0).sum(1) == length).all()
 
 
+STRUCTURE = [{"hop_bins": 3}, {"turn_embedding": True}]
+
+
 @pytest.mark.parametrize(
-    ("variant", "hop_bins"), [(v, 0) for v in VARIANTS] + [("cmtp", 3), ("cmtp_ns", 3)]
+    ("variant", "extra"),
+    [(v, {}) for v in VARIANTS] + [("cmtp", STRUCTURE[0]), ("cmtp_ns", STRUCTURE[1])],
 )
-def test_padding_does_not_change_outputs(variant: str, hop_bins: int) -> None:
+def test_padding_does_not_change_outputs(variant: str, extra: dict) -> None:
     td = random_batch(4)
     padded = padded_like(td, pad=5, seed=5)
-    extra = {"hop_bins": hop_bins} if hop_bins else {}
     model = build_planner(cpu_config(variant=variant, **extra)).eval()
+    if model_has(model, "turn_embed"):  # zero at initialisation: give it values to test
+        torch.nn.init.normal_(model.turn_embed.weight)
     a, b = model.forward_teacher_forced(td), model.forward_teacher_forced(padded)
     n = td[keys.MAP_NODE_MASK].shape[1]
     torch.testing.assert_close(a.loss, b.loss)
@@ -301,11 +307,15 @@ def test_padding_does_not_change_outputs(variant: str, hop_bins: int) -> None:
 
 
 @pytest.mark.parametrize(
-    ("variant", "hop_bins"), [(v, 0) for v in CMTP_VARIANTS] + [("cmtp", 2), ("cmtp_r", 4)]
+    ("variant", "extra"),
+    [(v, {}) for v in CMTP_VARIANTS]
+    + [("cmtp", {"hop_bins": 2}), ("cmtp_r", {"hop_bins": 4}), ("cmtp_bce", STRUCTURE[1])],
 )
-def test_teacher_forced_logits_equal_step_by_step(variant: str, hop_bins: int) -> None:
+def test_teacher_forced_logits_equal_step_by_step(variant: str, extra: dict) -> None:
     td = random_batch(6, t_max=4)
-    model = build_planner(cpu_config(variant=variant, hop_bins=hop_bins)).eval()
+    model = build_planner(cpu_config(variant=variant, **extra)).eval()
+    if model_has(model, "turn_embed"):
+        torch.nn.init.normal_(model.turn_embed.weight)
     out = model.forward_teacher_forced(td)
     inputs = PlannerInputs.from_tensordict(td)
     path = td[PLAN_TARGET]
@@ -344,6 +354,50 @@ def test_hop_distance_is_fewest_hops_clipped_at_bins(bins: int) -> None:
         exact = nx.single_source_shortest_path_length(graph, int(source[row]))
         expect = [min(exact.get(j, bins), bins) for j in range(n)]
         assert hops[row].tolist() == expect
+
+
+def model_has(model: torch.nn.Module, name: str) -> bool:
+    return getattr(model, name, None) is not None
+
+
+def test_turn_ids_from_the_last_hop() -> None:
+    """Brute force over random edge categories: turn and distance bin of each out-edge."""
+    rng = np.random.default_rng(4)
+    k, n = 8, 7
+    cats = rng.integers(0, 24, (k, n, n))
+    edges = torch.from_numpy(np.where(rng.random((k, n, n)) < 0.4, cats, -1).astype(np.int8))
+    last = torch.from_numpy(rng.integers(0, n, k))
+    prev = torch.from_numpy(rng.integers(-1, n, k))
+    ids = turn_ids(edges, last, prev)
+    for row in range(k):
+        a, p = int(last[row]), int(prev[row])
+        into = int(edges[row, p, a]) if p >= 0 else -1
+        for j in range(n):
+            out = int(edges[row, a, j])
+            if j == a:
+                expect = 0
+            elif out < 0:
+                expect = N_TURN_IDS - 1
+            else:
+                turn = 8 if into < 0 else (out // 3 - into // 3) % 8
+                expect = 1 + turn * 3 + out % 3
+            assert ids[row, j] == expect, (row, j)
+    assert int(ids.max()) < N_TURN_IDS
+
+
+def test_turn_embedding_starts_as_the_plain_map_input() -> None:
+    """Zero at initialisation: the same weights plan the same with and without it."""
+    td = random_batch(9)
+    torch.manual_seed(0)
+    plain = build_planner(cpu_config()).eval()
+    torch.manual_seed(0)
+    turned = build_planner(cpu_config(turn_embedding=True)).eval()
+    turned.load_state_dict({**plain.state_dict(), "turn_embed.weight": turned.turn_embed.weight})
+    a, b = plain.forward_teacher_forced(td), turned.forward_teacher_forced(td)
+    torch.testing.assert_close(a.node_logits, b.node_logits)
+    with torch.no_grad():
+        turned.turn_embed.weight.normal_()
+    assert not torch.allclose(turned.forward_teacher_forced(td).node_logits, a.node_logits)
 
 
 # --- neighbours_only ------------------------------------------------------------------------

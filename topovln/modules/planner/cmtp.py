@@ -6,8 +6,8 @@ The GNN and the language encoder do not depend on the plan so far; `encode` runs
 Design choices the paper leaves open:
 - The map input is LayerNorm(GNN node feature + trajectory position embedding); a node visited
   more than once carries the position of its latest visit. Row 0 of the table is E_NT.
-  With hop_bins > 0 (an addition to the paper), a hop-distance embedding from the plan's last
-  node joins the sum.
+  With hop_bins > 0 or turn_embedding (additions to the paper), embeddings of each node's
+  relation to the plan's last node (hop distance; turn and edge length) join the sum.
 - The [STOP] token (cmtp, cmtp_bce) is a learned vector appended to the map sequence before the
   map encoder, so it attends to the map there and to the instruction in the cross-modal layers.
 - With neighbours_only, cmtp_r may also repeat its last node (its stop action) and cmtp_ns
@@ -24,6 +24,7 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 
+from topovln.maps.reachability import DISTANCE_BINS, N_DIRECTIONS
 from topovln.modules.planner import decoding
 from topovln.modules.planner.actions import action_log_probs, choose_actions
 from topovln.modules.planner.batch import PlannerInputs, target_path
@@ -41,8 +42,9 @@ class Context:
     node_mask: torch.Tensor  # bool [K, N]
     lang: torch.Tensor  # float [K, L, d]: encoded instruction
     lang_mask: torch.Tensor  # bool [K, L]
-    adjacency: torch.Tensor | None  # bool [K, N, N]: adjacency[k, i, j] = edge i -> j
-    # (built when neighbours_only or hop_bins need it)
+    # int8 [K, N, N]: category (0..23) of edge i -> j, -1 where there is none; built when
+    # neighbours_only, hop_bins or turn_embedding need it
+    edges: torch.Tensor | None
 
     def select(self, rows: torch.Tensor) -> Context:
         """The context of batch rows `rows` (int64 [K'], repeats allowed)."""
@@ -101,6 +103,38 @@ def hop_distance(adjacency: torch.Tensor, source: torch.Tensor, bins: int) -> to
     return hops
 
 
+N_DISTANCE_BINS = len(DISTANCE_BINS) + 1
+# 0: the last node; 1 + turn * N_DISTANCE_BINS + distance bin for its out-neighbours (turn 0..7,
+# or N_DIRECTIONS without a previous hop); the last id for every other node.
+N_TURN_IDS = 2 + (N_DIRECTIONS + 1) * N_DISTANCE_BINS
+
+
+def turn_ids(edges: torch.Tensor, last: torch.Tensor, prev: torch.Tensor) -> torch.Tensor:
+    """Each node's relation to a plan's last hop prev -> last: int64 [K, N] in [0, N_TURN_IDS).
+
+    edges: int8 [K, N, N] edge categories (direction bin * N_DISTANCE_BINS + distance bin, -1
+    for none); last, prev: int64 [K] (prev -1 at the plan's start). An out-neighbour j of `last`
+    gets 1 + turn * N_DISTANCE_BINS + distance bin of last -> j, where turn is the direction bin
+    of last -> j minus that of prev -> last (mod N_DIRECTIONS), or N_DIRECTIONS when there is no
+    previous hop (the start, or prev -> last is no edge); `last` gets 0; every other node
+    N_TURN_IDS - 1.
+
+    Example:
+        >>> e = torch.full((1, 3, 3), -1, dtype=torch.int8)
+        >>> e[0, 0, 1], e[0, 1, 2] = 0, 6  # east 0-2 m, then north 0-2 m (a left turn)
+        >>> turn_ids(e, torch.tensor([1]), torch.tensor([0])).tolist()
+        [[28, 0, 7]]
+    """
+    rows = torch.arange(last.shape[0], device=last.device)
+    out = edges[rows, last].long()  # [K, N]
+    into = edges[rows, prev.clamp(min=0), last].long().masked_fill(prev < 0, -1)  # [K]
+    turn = (out // N_DISTANCE_BINS - into[:, None] // N_DISTANCE_BINS) % N_DIRECTIONS
+    turn = turn.masked_fill(into[:, None] < 0, N_DIRECTIONS)
+    ids = torch.where(out >= 0, 1 + turn * N_DISTANCE_BINS + out % N_DISTANCE_BINS, N_TURN_IDS - 1)
+    ids[rows, last] = 0
+    return ids
+
+
 class CMTP(nn.Module):
     """The cross-modal transformer planner for variants cmtp, cmtp_bce, cmtp_r and cmtp_ns.
 
@@ -118,6 +152,9 @@ class CMTP(nn.Module):
         self.language = LanguageEncoder(c)
         self.traj_pos = nn.Embedding(c.n_traj_positions + 1, c.d_model)
         self.hop_embed = nn.Embedding(c.hop_bins + 1, c.d_model) if c.hop_bins else None
+        self.turn_embed = nn.Embedding(N_TURN_IDS, c.d_model) if c.turn_embedding else None
+        if self.turn_embed is not None:  # zero: training starts from the paper's map input
+            nn.init.zeros_(self.turn_embed.weight)
         self.map_norm = nn.LayerNorm(c.d_model)
         self.map_drop = nn.Dropout(c.dropout)
         self.stop_token = nn.Parameter(torch.randn(c.d_model)) if c.has_stop_token else None
@@ -132,15 +169,16 @@ class CMTP(nn.Module):
         nodes = self.gnn(
             inputs.node_feat, inputs.node_mask, inputs.edge_index, inputs.edge_cat, inputs.edge_mask
         )
-        adjacency = None
-        if self.config.neighbours_only or self.config.hop_bins:
+        edges = None
+        c = self.config
+        if c.neighbours_only or c.hop_bins or c.turn_embedding:
             b, n = inputs.node_mask.shape
-            adjacency = inputs.node_mask.new_zeros(b, n, n)
+            edges = torch.full((b, n, n), -1, dtype=torch.int8, device=nodes.device)
             rows = inputs.edge_mask.nonzero()[:, 0]
             ends = inputs.edge_index[inputs.edge_mask]
-            adjacency[rows, ends[:, 0], ends[:, 1]] = True
+            edges[rows, ends[:, 0], ends[:, 1]] = inputs.edge_cat[inputs.edge_mask].to(torch.int8)
         lang = self.language(inputs.tokens, inputs.token_mask)
-        return Context(nodes, inputs.node_mask, lang, inputs.token_mask, adjacency)
+        return Context(nodes, inputs.node_mask, lang, inputs.token_mask, edges)
 
     def step(
         self, context: Context, prefix: torch.Tensor, return_attention: bool = False
@@ -157,10 +195,15 @@ class CMTP(nn.Module):
         pos_ids = prefix.new_zeros(k, n).scatter_reduce(
             1, prefix.clamp(min=0), position * on_path, reduce="amax"
         )
-        last = prefix.gather(1, (on_path.sum(1, keepdim=True) - 1).clamp(min=0)).squeeze(1)
+        length = on_path.sum(1, keepdim=True)
+        last = prefix.gather(1, (length - 1).clamp(min=0)).squeeze(1)
         x = context.nodes + self.traj_pos(pos_ids)
         if self.hop_embed is not None:
-            x = x + self.hop_embed(hop_distance(context.adjacency, last, self.config.hop_bins))
+            x = x + self.hop_embed(hop_distance(context.edges >= 0, last, self.config.hop_bins))
+        if self.turn_embed is not None:
+            prev = prefix.gather(1, (length - 2).clamp(min=0)).squeeze(1)
+            prev = prev.masked_fill(length.squeeze(1) < 2, -1)
+            x = x + self.turn_embed(turn_ids(context.edges, last, prev))
         x = self.map_drop(self.map_norm(x))
         mask = context.node_mask
         if self.stop_token is not None:
@@ -172,7 +215,7 @@ class CMTP(nn.Module):
         allowed = context.node_mask
         if self.config.neighbours_only:
             rows = torch.arange(k, device=prefix.device)
-            neighbours = context.adjacency[rows, last]
+            neighbours = context.edges[rows, last] >= 0
             # cmtp_r stops by repeating its last node; cmtp_ns may only wait at a dead end.
             if self.config.variant == "cmtp_r":
                 neighbours[rows, last] = True

@@ -79,6 +79,13 @@ class PlannerConfig:
     # planner which nodes the next step can reach, which its node features alone leave it to
     # infer house by house.
     hop_bins: int = 0
+    # Turn embeddings (not in the paper): each map token also gets a learned embedding, zero at
+    # initialisation, of how the plan's last hop continues into it: for an out-neighbour of the
+    # last node, the turn from the previous hop's direction (8 bins of 45 degrees, or "no
+    # previous hop") and the edge's distance bin; one embedding for the last node, one for
+    # every other node. Instructions say "turn left into the kitchen"; node features alone
+    # leave the planner to learn each house's layout to ground that.
+    turn_embedding: bool = False
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
     max_steps: int = 20
     # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
@@ -115,10 +122,11 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
             )
-        if not isinstance(self.neighbours_only, bool):
-            raise ValueError(
-                f"PlannerConfig.neighbours_only={self.neighbours_only!r}: must be True or False"
-            )
+        for name in ("neighbours_only", "turn_embedding"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(
+                    f"PlannerConfig.{name}={getattr(self, name)!r}: must be True or False"
+                )
         if self.variant != "gnn":
             if self.gnn_out_dim != self.d_model:
                 raise ValueError(
