@@ -142,6 +142,18 @@ def test_attention_rows_are_distributions_over_the_words(trained, evaluated, tmp
         evaluate_planners(eval_config(root, attention_model="GNN"), source, tmp_path / "x", 0)
 
 
+def assert_hops_on_edges(plans: dict, source) -> None:
+    """Every hop of the val_seen AG plans `plans` (episode id -> nodes) follows a map edge."""
+    scenes = {str(ep.episode_id): ep.scene_id for ep in source.episodes("val_seen")}
+    hops = 0
+    for episode_id, plan in plans.items():
+        edges = {tuple(e) for e in source.maps(scenes[episode_id])["ag"].edges.tolist()}
+        for a, b in zip(plan[:-1], plan[1:], strict=True):
+            assert (a, b) in edges, (episode_id, plan)
+            hops += 1
+    assert hops > 0
+
+
 def test_neighbours_only_decoding_keeps_plans_on_the_map_edges(trained, tmp_path):
     root, source = trained
     # CMTP-NS never stops, so every plan has max_steps hops to check.
@@ -153,14 +165,28 @@ def test_neighbours_only_decoding_keeps_plans_on_the_map_edges(trained, tmp_path
     assert result.rows[0]["neighbours_only"] is True
     assert result.rows[0]["off_edge_plans"] == 0 and result.rows[0]["off_edge_hops"] == 0
     plans = json.loads((tmp_path / "plans.json").read_text())["CMTP+nbr"]["ag"]["val_seen"]
-    scenes = {str(ep.episode_id): ep.scene_id for ep in source.episodes("val_seen")}
-    hops = 0
-    for episode_id, plan in plans.items():
-        edges = {tuple(e) for e in source.maps(scenes[episode_id])["ag"].edges.tolist()}
-        for a, b in zip(plan[:-1], plan[1:], strict=True):
-            assert (a, b) in edges, (episode_id, plan)
-            hops += 1
-    assert hops > 0
+    assert_hops_on_edges(plans, source)
+
+
+def test_connected_hops_follow_the_edges_to_the_same_ends(trained, tmp_path):
+    root, source = trained
+    entries = (
+        PlannerModelEntry("CMTP-NS", str(root / "CMTP-NS.pt")),
+        PlannerModelEntry("CMTP-NS+c", str(root / "CMTP-NS.pt"), connect_hops=True),
+    )
+    cfg = eval_config(
+        root, models=entries, kinds=("ag",), splits=("val_seen",), attention_model=None
+    )
+    result = evaluate_planners(cfg, source, tmp_path, seed=0)
+    assert [r["connect_hops"] for r in result.rows] == [False, True]
+    assert result.rows[0]["off_edge_hops"] > 0  # something to connect
+    assert result.rows[1]["off_edge_hops"] == 0
+    plans = json.loads((tmp_path / "plans.json").read_text())
+    connected = plans["CMTP-NS+c"]["ag"]["val_seen"]
+    assert_hops_on_edges(connected, source)
+    for episode_id, plan in plans["CMTP-NS"]["ag"]["val_seen"].items():
+        mine = connected[episode_id]
+        assert mine[0] == plan[0] and len(mine) >= min(len(plan), 2)
 
 
 def test_beam_width_entries_decode_with_their_beam(trained, evaluated, tmp_path):

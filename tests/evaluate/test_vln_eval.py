@@ -400,3 +400,21 @@ def test_episode_stride_spreads_a_subset_over_the_split():
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match="episode_stride"):
             VLNEvalConfig(episode_stride=bad)
+
+
+def test_connected_cmtp_planner_is_labelled_and_checked(vln_setup):
+    from dataclasses import replace
+
+    from topovln.modules.planner.checkpoint import load_planner
+    from topovln.policies.registry import AgentContext, PlannerSpec, build_planner_component
+
+    _, pcfg, _, meta = load_planner(vln_setup["planner"])
+    ctx = AgentContext("ag", pcfg.max_steps + 1, pcfg.vocab_size, meta["vocab_digest"] or "")
+    spec = PlannerSpec("cmtp", str(vln_setup["planner"]), connect_hops=True)
+    built = build_planner_component(spec, ctx)
+    assert built.label == "CMTP (connected)"
+    assert built.module.module.model.config.connect_hops
+    plain = build_planner_component(replace(spec, connect_hops=False), ctx)
+    assert plain.label == "CMTP" and not plain.module.module.model.config.connect_hops
+    with pytest.raises(ValueError, match="connect_hops applies to learned cmtp planners"):
+        build_planner_component(PlannerSpec("shortest_path", connect_hops=True), ctx)

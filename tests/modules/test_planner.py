@@ -26,7 +26,7 @@ from topovln.modules.planner import (
 )
 from topovln.modules.planner.actions import action_log_probs, choose_actions
 from topovln.modules.planner.cmtp import N_TURN_IDS, hop_distance, turn_ids
-from topovln.modules.planner.decoding import beam_search, greedy_decode
+from topovln.modules.planner.decoding import beam_search, connect_hops, greedy_decode
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import step_loss
 
@@ -122,6 +122,7 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"node_feat_dropout": -0.1}, "node_feat_dropout=-0.1"),
         ({"hop_bins": -1}, "hop_bins=-1"),
         ({"turn_embedding": 1}, "turn_embedding=1"),
+        ({"variant": "gnn", "connect_hops": True}, "connect_hops=True"),
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
@@ -524,6 +525,37 @@ def test_greedy_decoding_stops_per_variant(variant: str, expect_len: int) -> Non
     assert (plan[0, expect_len:] == -1).all()
     assert plan[1].tolist() == [(7 + i) % 30 for i in range(21)]
     assert model.calls == 20
+
+
+def test_connect_hops_joins_off_edge_hops_along_the_edges() -> None:
+    # 0 -> 1 -> 2 -> 3 and 4 -> 0; node 5 has no edges.
+    edges = torch.tensor([[[0, 1], [1, 2], [2, 3], [4, 0], [9, 9]]])
+    mask = torch.tensor([[True, True, True, True, False]])
+    cases = [  # (plan, max_steps, expected)
+        ([0, 1, 2], 5, [0, 1, 2]),  # on the edges: unchanged
+        ([0, 3], 5, [0, 1, 2, 3]),  # one hop becomes three
+        ([4, 2, 3], 3, [4, 0, 1, 2]),  # cut to max_steps + 1 nodes
+        ([0, 5, 3], 5, [0, 5, 3]),  # no path: the hops stay
+        ([3, 0, 0], 5, [3, 0]),  # no path back to 0 (kept); the repeated node dropped
+    ]
+    for nodes, max_steps, expect in cases:
+        plan = torch.full((1, max_steps + 1), -1)
+        plan[0, : len(nodes)] = torch.tensor(nodes[: max_steps + 1])
+        length = torch.tensor([min(len(nodes), max_steps + 1)])
+        out, n = connect_hops(plan, length, edges, mask, max_steps)
+        assert out[0, : int(n[0])].tolist() == expect and (out[0, int(n[0]) :] == -1).all()
+
+
+def test_cmtp_connected_plans_follow_edges_from_the_same_start() -> None:
+    td = random_batch(12, b=6)
+    torch.manual_seed(0)
+    model = build_planner(cpu_config(variant="cmtp_ns", connect_hops=True)).eval()
+    plan, length = model.plan(PlannerInputs.from_tensordict(td))
+    for i in range(plan.shape[0]):
+        edges = {tuple(e) for e in valid_edges(td, i)}
+        nodes = plan[i, : int(length[i])].tolist()
+        assert nodes[0] == int(td[PLAN_START][i])
+        assert all((a, b) in edges for a, b in zip(nodes[:-1], nodes[1:], strict=True)), nodes
 
 
 def test_beam_search_finds_a_likelier_plan_than_greedy() -> None:

@@ -63,6 +63,9 @@ class PlannerModelEntry:
     neighbours_only: bool | None = None
     # Beam width of decoding (cmtp variants); null: as trained (the presets: 1, greedy).
     beam_width: int | None = None
+    # True joins each decoded hop between nodes no edge joins by the fewest-hop path over the
+    # edges (cmtp variants; PlannerConfig.connect_hops); null: as trained (off).
+    connect_hops: bool | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not self.checkpoint:
@@ -81,7 +84,11 @@ class PlannerModelEntry:
 
     def decoding(self) -> dict[str, Any]:
         """The decoding fields this entry overrides (`load_planner`'s ``decoding``)."""
-        fields = {"neighbours_only": self.neighbours_only, "beam_width": self.beam_width}
+        fields = {
+            "neighbours_only": self.neighbours_only,
+            "beam_width": self.beam_width,
+            "connect_hops": self.connect_hops,
+        }
         return {k: v for k, v in fields.items() if v is not None}
 
 
@@ -336,6 +343,7 @@ def evaluate_planners(
                         "checkpoint": entry.checkpoint,
                         "neighbours_only": pcfg.neighbours_only,
                         "beam_width": pcfg.beam_width,
+                        "connect_hops": pcfg.connect_hops,
                         "trained_on": meta["map_kind"],
                         **summary,
                         "off_edge_plans": crossing / len(plans),

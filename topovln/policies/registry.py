@@ -53,6 +53,10 @@ class PlannerSpec:
     """Planner checkpoint (``planner_train``'s export) for the learned planners."""
     label: str | None = None
     """Row label in tables; null takes the registered planner's."""
+    connect_hops: bool = False
+    """Learned cmtp variants: join each hop of a plan between nodes no map edge joins by the
+    fewest-hop path over the edges, so every subgoal is one edge from the last
+    (``PlannerConfig.connect_hops``); the default label gains " (connected)"."""
 
 
 @dataclass(frozen=True)
@@ -226,9 +230,10 @@ def check_vocabulary(where: str, size: int, digest: str | None, context: AgentCo
 def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
     if not spec.checkpoint:
         raise ValueError(f"planner {spec.name!r} needs a checkpoint (planner.checkpoint)")
-    model, pcfg, fcfg, meta = load_planner(
-        spec.checkpoint, {"max_steps": context.max_plan_nodes - 1}
-    )
+    decoding = {"max_steps": context.max_plan_nodes - 1}
+    if spec.connect_hops:
+        decoding["connect_hops"] = True
+    model, pcfg, fcfg, meta = load_planner(spec.checkpoint, decoding)
     where = f"planner checkpoint {spec.checkpoint}"
     if pcfg.variant != spec.name:
         raise ValueError(
@@ -243,7 +248,7 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
     check_vocabulary(where, pcfg.vocab_size, meta.get("vocab_digest"), context)
     return BuiltPlanner(
         PlannerModule(model, pcfg),
-        PLANNER_LABELS[spec.name],
+        PLANNER_LABELS[spec.name] + (" (connected)" if spec.connect_hops else ""),
         feature_config=fcfg,
         feature_digest=meta["feature_digest"],
         max_instr_len=pcfg.max_instr_len,
@@ -264,6 +269,8 @@ class GroundTruthPlan(nn.Module):
 
 @register_planner("shortest_path")
 def _shortest_path(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
+    if spec.connect_hops:
+        raise ValueError("planner 'shortest_path': connect_hops applies to learned cmtp planners")
     module = TensorDictModule(
         GroundTruthPlan(),
         in_keys=[keys.TASK_GT_NODES],

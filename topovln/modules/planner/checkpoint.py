@@ -115,7 +115,7 @@ def _tuples(cls: type, data: dict[str, Any]) -> Any:
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
 
 
-DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps")
+DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps", "connect_hops")
 
 
 def load_planner(

@@ -310,11 +310,19 @@ class CMTP(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Plans int64 [B, max_steps + 1] (start first, -1 padded) and lengths int64 [B].
 
-        Defaults come from the config; beam_width 1 decodes greedily. Call `.eval()` first.
+        Defaults come from the config; beam_width 1 decodes greedily, connect_hops then joins
+        off-edge hops along the edges (`decoding.connect_hops`). Call `.eval()` first.
         """
         max_steps = self.config.max_steps if max_steps is None else max_steps
         beam_width = self.config.beam_width if beam_width is None else beam_width
         context = self.encode(inputs)
         if beam_width == 1:
-            return decoding.greedy_decode(self, context, inputs.start, max_steps)
-        return decoding.beam_search(self, context, inputs.start, max_steps, beam_width)
+            plan, length = decoding.greedy_decode(self, context, inputs.start, max_steps)
+        else:
+            plan, length = decoding.beam_search(self, context, inputs.start, max_steps, beam_width)
+        if self.config.connect_hops:
+            plan, length = decoding.connect_hops(
+                plan.cpu(), length.cpu(), inputs.edge_index.cpu(), inputs.edge_mask.cpu(), max_steps
+            )
+            plan, length = plan.to(inputs.start.device), length.to(inputs.start.device)
+        return plan, length

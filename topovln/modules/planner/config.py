@@ -92,6 +92,11 @@ class PlannerConfig:
     neighbours_only: bool = False
     # Beam width for decoding; 1 = greedy (cmtp variants only).
     beam_width: int = 1
+    # After decoding, replace each hop between nodes that no edge joins by the fewest-hop path
+    # over the directed edges (kept where there is none), cut to max_steps + 1 nodes (cmtp
+    # variants only; not in the paper). A controller following the plan then gets subgoals it
+    # can reach one edge at a time; teleporting along the plan ends where it did unless cut.
+    connect_hops: bool = False
     # cmtp_bce: loss = (1 - w) * CE(nodes) + w * BCE(stop); the paper uses w = 0.5.
     stop_bce_weight: float = 0.5
 
@@ -122,7 +127,7 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
             )
-        for name in ("neighbours_only", "turn_embedding"):
+        for name in ("neighbours_only", "turn_embedding", "connect_hops"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"PlannerConfig.{name}={getattr(self, name)!r}: must be True or False"
@@ -138,6 +143,11 @@ class PlannerConfig:
                     f"PlannerConfig.n_traj_positions={self.n_traj_positions!r}: must be >= "
                     f"max_steps={self.max_steps!r} (decoding prefixes reach max_steps nodes)"
                 )
+        elif self.connect_hops:
+            raise ValueError(
+                "PlannerConfig.connect_hops=True: variant 'gnn' plans shortest paths, which "
+                "follow the edges already"
+            )
         elif self.beam_width != 1:
             raise ValueError(
                 f"PlannerConfig.beam_width={self.beam_width!r}: variant 'gnn' plans by shortest "

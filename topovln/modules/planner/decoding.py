@@ -1,4 +1,5 @@
-"""Autoregressive plan decoding for the cmtp variants: greedy (batched) and beam search.
+"""Autoregressive plan decoding for the cmtp variants: greedy (batched) and beam search, and
+the optional connection of a decoded plan's off-edge hops.
 
 A plan is int64 [B, max_steps + 1]: the start node, then one node per step, -1 after the end.
 The stop action ends a plan without adding a node; cmtp_ns never stops and runs max_steps.
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import networkx as nx
 import torch
 
 from topovln.modules.planner.actions import action_log_probs, choose_actions
@@ -85,3 +87,41 @@ def _beam_one(
             break
     finished += [(float(sc), h) for sc, h in zip(scores, live, strict=True)]
     return max(finished, key=lambda f: f[0])[1]
+
+
+def connect_hops(
+    plan: torch.Tensor,
+    length: torch.Tensor,
+    edge_index: torch.Tensor,
+    edge_mask: torch.Tensor,
+    max_steps: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Plans whose hops between nodes no edge joins become fewest-hop paths over the edges.
+
+    plan int64 [B, max_steps + 1] and length [B] as decoded; edge_index int64 [B, E, 2] (directed
+    i -> j) with edge_mask bool [B, E]. A hop with no path stays as it is; a repeated node (a
+    hop onto itself) is dropped; plans are cut to max_steps + 1 nodes.
+
+    Example:
+        >>> plan, length = torch.tensor([[0, 2, -1]]), torch.tensor([2])
+        >>> edges, mask = torch.tensor([[[0, 1], [1, 2]]]), torch.tensor([[True, True]])
+        >>> connect_hops(plan, length, edges, mask, 2)[0].tolist()
+        [[0, 1, 2]]
+    """
+    out = torch.full_like(plan, -1)
+    new_length = torch.zeros_like(length)
+    for i in range(plan.shape[0]):
+        nodes = plan[i, : int(length[i])].tolist()
+        graph = nx.DiGraph(edge_index[i][edge_mask[i]].tolist())
+        path = nodes[:1]
+        for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+            if graph.has_edge(a, b):
+                path.append(b)
+            elif a in graph and b in graph and nx.has_path(graph, a, b):
+                path += nx.shortest_path(graph, a, b)[1:]
+            else:
+                path.append(b)
+        path = path[: max_steps + 1]
+        out[i, : len(path)] = torch.tensor(path, dtype=plan.dtype)
+        new_length[i] = len(path)
+    return out, new_length
