@@ -115,11 +115,9 @@ def connect_hops(
         graph = nx.DiGraph(edge_index[i][edge_mask[i]].tolist())
         path = nodes[:1]
         for a, b in zip(nodes[:-1], nodes[1:], strict=True):
-            if graph.has_edge(a, b):
-                path.append(b)
-            elif a in graph and b in graph and nx.has_path(graph, a, b):
+            try:  # an edge a -> b is its own fewest-hop path; a -> a is [a]
                 path += nx.shortest_path(graph, a, b)[1:]
-            else:
+            except (nx.NetworkXNoPath, nx.NodeNotFound):
                 path.append(b)
         path = path[: max_steps + 1]
         out[i, : len(path)] = torch.tensor(path, dtype=plan.dtype)
