@@ -25,7 +25,7 @@ from topovln.modules.planner import (
     param_groups,
 )
 from topovln.modules.planner.actions import action_log_probs, choose_actions
-from topovln.modules.planner.cmtp import N_TURN_IDS, hop_distance, turn_ids
+from topovln.modules.planner.cmtp import N_TURN_IDS, hop_distances, turn_ids
 from topovln.modules.planner.decoding import beam_search, connect_hops, greedy_decode
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import step_loss
@@ -121,6 +121,7 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"dropout": 1.0}, "dropout=1.0"),
         ({"node_feat_dropout": -0.1}, "node_feat_dropout=-0.1"),
         ({"hop_bins": -1}, "hop_bins=-1"),
+        ({"graph_attention_bins": 1.5}, "graph_attention_bins=1.5"),
         ({"turn_embedding": 1}, "turn_embedding=1"),
         ({"variant": "gnn", "connect_hops": True}, "connect_hops=True"),
         ({"cross_layers": 0}, "cross_layers=0"),
@@ -279,19 +280,26 @@ def test_shapes_for_every_variant(variant: str) -> None:
     assert ((nodes >= 0).sum(1) == length).all()
 
 
-STRUCTURE = [{"hop_bins": 3}, {"turn_embedding": True}]
+STRUCTURE = [{"hop_bins": 3}, {"turn_embedding": True}, {"graph_attention_bins": 3}]
+
+
+def randomise_zero_tables(model: torch.nn.Module) -> None:
+    """Give the tables that start at zero (turn embedding, graph attention bias) values."""
+    for name in ("turn_embed", "graph_bias"):
+        if model_has(model, name):
+            torch.nn.init.normal_(getattr(model, name).weight)
 
 
 @pytest.mark.parametrize(
     ("variant", "extra"),
-    [(v, {}) for v in VARIANTS] + [("cmtp", STRUCTURE[0]), ("cmtp_ns", STRUCTURE[1])],
+    [(v, {}) for v in VARIANTS]
+    + [("cmtp", STRUCTURE[0]), ("cmtp_ns", STRUCTURE[1]), ("cmtp", STRUCTURE[2])],
 )
 def test_padding_does_not_change_outputs(variant: str, extra: dict) -> None:
     td = random_batch(4)
     padded = padded_like(td, pad=5, seed=5)
     model = build_planner(cpu_config(variant=variant, **extra)).eval()
-    if model_has(model, "turn_embed"):  # zero at initialisation: give it values to test
-        torch.nn.init.normal_(model.turn_embed.weight)
+    randomise_zero_tables(model)
     a, b = model.forward_teacher_forced(td), model.forward_teacher_forced(padded)
     n = td[keys.MAP_NODE_MASK].shape[1]
     torch.testing.assert_close(a.loss, b.loss)
@@ -310,13 +318,13 @@ def test_padding_does_not_change_outputs(variant: str, extra: dict) -> None:
 @pytest.mark.parametrize(
     ("variant", "extra"),
     [(v, {}) for v in CMTP_VARIANTS]
-    + [("cmtp", {"hop_bins": 2}), ("cmtp_r", {"hop_bins": 4}), ("cmtp_bce", STRUCTURE[1])],
+    + [("cmtp", {"hop_bins": 2}), ("cmtp_r", {"hop_bins": 4}), ("cmtp_bce", STRUCTURE[1])]
+    + [("cmtp", {"graph_attention_bins": 2, "hop_bins": 4}), ("cmtp_ns", STRUCTURE[2])],
 )
 def test_teacher_forced_logits_equal_step_by_step(variant: str, extra: dict) -> None:
     td = random_batch(6, t_max=4)
     model = build_planner(cpu_config(variant=variant, **extra)).eval()
-    if model_has(model, "turn_embed"):
-        torch.nn.init.normal_(model.turn_embed.weight)
+    randomise_zero_tables(model)
     out = model.forward_teacher_forced(td)
     inputs = PlannerInputs.from_tensordict(td)
     path = td[PLAN_TARGET]
@@ -343,17 +351,16 @@ def test_teacher_forced_targets_per_variant() -> None:
 
 
 @pytest.mark.parametrize("bins", [1, 2, 4])
-def test_hop_distance_is_fewest_hops_clipped_at_bins(bins: int) -> None:
+def test_hop_distances_are_fewest_hops_clipped_at_bins(bins: int) -> None:
     rng = np.random.default_rng(3)
     n, k = 9, 6
     adjacency = torch.from_numpy(rng.random((k, n, n)) < 0.15)
-    source = torch.from_numpy(rng.integers(0, n, k))
-    hops = hop_distance(adjacency, source, bins)
+    hops = hop_distances(adjacency, bins)
     for row in range(k):
         graph = nx.DiGraph(adjacency[row].nonzero().tolist())
         graph.add_nodes_from(range(n))
-        exact = nx.single_source_shortest_path_length(graph, int(source[row]))
-        expect = [min(exact.get(j, bins), bins) for j in range(n)]
+        exact = dict(nx.all_pairs_shortest_path_length(graph))
+        expect = [[min(exact[i].get(j, bins), bins) for j in range(n)] for i in range(n)]
         assert hops[row].tolist() == expect
 
 
@@ -386,19 +393,42 @@ def test_turn_ids_from_the_last_hop() -> None:
     assert int(ids.max()) < N_TURN_IDS
 
 
-def test_turn_embedding_starts_as_the_plain_map_input() -> None:
-    """Zero at initialisation: the same weights plan the same with and without it."""
+@pytest.mark.parametrize(
+    ("extra", "table"),
+    [({"turn_embedding": True}, "turn_embed"), ({"graph_attention_bins": 3}, "graph_bias")],
+)
+def test_zero_tables_start_as_the_paper_model(extra: dict, table: str) -> None:
+    """Zero at initialisation: the same weights plan the same with and without the addition."""
     td = random_batch(9)
     torch.manual_seed(0)
     plain = build_planner(cpu_config()).eval()
     torch.manual_seed(0)
-    turned = build_planner(cpu_config(turn_embedding=True)).eval()
-    turned.load_state_dict({**plain.state_dict(), "turn_embed.weight": turned.turn_embed.weight})
-    a, b = plain.forward_teacher_forced(td), turned.forward_teacher_forced(td)
+    added = build_planner(cpu_config(**extra)).eval()
+    weight = f"{table}.weight"
+    added.load_state_dict({**plain.state_dict(), weight: added.state_dict()[weight]})
+    a, b = plain.forward_teacher_forced(td), added.forward_teacher_forced(td)
     torch.testing.assert_close(a.node_logits, b.node_logits)
     with torch.no_grad():
-        turned.turn_embed.weight.normal_()
-    assert not torch.allclose(turned.forward_teacher_forced(td).node_logits, a.node_logits)
+        getattr(added, table).weight.normal_()
+    assert not torch.allclose(added.forward_teacher_forced(td).node_logits, a.node_logits)
+
+
+def test_graph_attention_bias_follows_hop_distance() -> None:
+    """Each pair's bias is the table's row at its hop distance (clipped), [STOP] pairs the last."""
+    td = random_batch(3)
+    model = build_planner(cpu_config(graph_attention_bins=2)).eval()
+    context = model.encode(PlannerInputs.from_tensordict(td))
+    bias = model._graph_bias(context.hops)
+    k, h, s, _ = bias.shape
+    assert (h, s) == (model.config.n_heads, td[keys.MAP_NODE_MASK].shape[1] + 1)
+    table = model.graph_bias.weight  # zero: every id reads a zero bias
+    assert (bias == 0).all() and table.shape == (4, model.config.n_heads)
+    with torch.no_grad():
+        table.copy_(torch.arange(4.0)[:, None].expand_as(table))
+    bias = model._graph_bias(context.hops)
+    hops = context.hops.long().clamp(max=2)
+    assert torch.equal(bias[:, 0, :-1, :-1], hops.float())
+    assert (bias[:, :, -1] == 3).all() and (bias[:, :, :, -1] == 3).all()
 
 
 # --- neighbours_only ------------------------------------------------------------------------

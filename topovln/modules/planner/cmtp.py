@@ -8,6 +8,10 @@ Design choices the paper leaves open:
   more than once carries the position of its latest visit. Row 0 of the table is E_NT.
   With hop_bins > 0 or turn_embedding (additions to the paper), embeddings of each node's
   relation to the plan's last node (hop distance; turn and edge length) join the sum.
+- With graph_attention_bins > 0 (an addition to the paper: Graphormer's spatial encoding, as
+  DUET's graph-aware attention), every map self-attention adds a learned per-head bias indexed
+  by the fewest-hop distance from query node to key node (one table shared by the layers, zero at
+  initialisation; pairs with [STOP] have their own entry).
 - The [STOP] token (cmtp, cmtp_bce) is a learned vector appended to the map sequence before the
   map encoder, so it attends to the map there and to the instruction in the cross-modal layers.
 - With neighbours_only, cmtp_r may also repeat its last node (its stop action) and cmtp_ns
@@ -43,8 +47,11 @@ class Context:
     lang: torch.Tensor  # float [K, L, d]: encoded instruction
     lang_mask: torch.Tensor  # bool [K, L]
     # int8 [K, N, N]: category (0..23) of edge i -> j, -1 where there is none; built when
-    # neighbours_only, hop_bins or turn_embedding need it
+    # neighbours_only, hop_bins, turn_embedding or graph_attention_bins need it
     edges: torch.Tensor | None
+    # int16 [K, N, N]: fewest hops i -> j, clipped at max(hop_bins, graph_attention_bins); built
+    # when either is > 0
+    hops: torch.Tensor | None
 
     def select(self, rows: torch.Tensor) -> Context:
         """The context of batch rows `rows` (int64 [K'], repeats allowed)."""
@@ -79,25 +86,26 @@ class TeacherForcedOutput:
     step_mask: torch.Tensor  # bool [B, T]
 
 
-def hop_distance(adjacency: torch.Tensor, source: torch.Tensor, bins: int) -> torch.Tensor:
-    """Fewest-hop distance over directed edges from `source` (int64 [K]) to every node.
+def hop_distances(adjacency: torch.Tensor, bins: int) -> torch.Tensor:
+    """Fewest-hop distances over directed edges between every pair of nodes: int64 [K, N, N].
 
-    adjacency: bool [K, N, N] (adjacency[k, i, j] = edge i -> j). Returns int64 [K, N]: the exact
-    distance below `bins`, `bins` for farther or unreachable nodes (breadth-first, `bins` - 1
-    frontier expansions, so the cost does not grow with the map's diameter).
+    adjacency: bool [K, N, N] (adjacency[k, i, j] = edge i -> j). Entry [k, i, j] is the exact
+    distance from i to j below `bins`, `bins` for farther or unreachable pairs (breadth-first from
+    every node at once, `bins` - 1 frontier expansions, so the cost does not grow with the map's
+    diameter).
 
     Example:
         >>> a = torch.zeros(1, 3, 3, dtype=torch.bool); a[0, 0, 1] = a[0, 1, 2] = True
-        >>> hop_distance(a, torch.tensor([0]), 4).tolist()
-        [[0, 1, 2]]
+        >>> hop_distances(a, 4)[0].tolist()
+        [[0, 1, 2], [4, 0, 1], [4, 4, 0]]
     """
     k, n, _ = adjacency.shape
-    reached = nn.functional.one_hot(source, n).bool()
-    hops = torch.full((k, n), bins, dtype=torch.int64, device=adjacency.device)
+    reached = torch.eye(n, dtype=torch.bool, device=adjacency.device).expand(k, n, n)
+    hops = torch.full((k, n, n), bins, dtype=torch.int64, device=adjacency.device)
     hops[reached] = 0
     frontier, edges = reached, adjacency.float()
     for h in range(1, bins):
-        frontier = (torch.bmm(frontier.float()[:, None], edges)[:, 0] > 0) & ~reached
+        frontier = (torch.bmm(frontier.float(), edges) > 0) & ~reached
         hops[frontier] = h
         reached = reached | frontier
     return hops
@@ -153,8 +161,12 @@ class CMTP(nn.Module):
         self.traj_pos = nn.Embedding(c.n_traj_positions + 1, c.d_model)
         self.hop_embed = nn.Embedding(c.hop_bins + 1, c.d_model) if c.hop_bins else None
         self.turn_embed = nn.Embedding(N_TURN_IDS, c.d_model) if c.turn_embedding else None
-        if self.turn_embed is not None:  # zero: training starts from the paper's map input
-            nn.init.zeros_(self.turn_embed.weight)
+        # ids 0..bins: hop distance (bins: farther or unreachable); bins + 1: a pair with [STOP]
+        g = c.graph_attention_bins
+        self.graph_bias = nn.Embedding(g + 2, c.n_heads) if g else None
+        for table in (self.turn_embed, self.graph_bias):  # zero: training starts from the paper
+            if table is not None:
+                nn.init.zeros_(table.weight)
         self.map_norm = nn.LayerNorm(c.d_model)
         self.map_drop = nn.Dropout(c.dropout)
         self.stop_token = nn.Parameter(torch.randn(c.d_model)) if c.has_stop_token else None
@@ -169,16 +181,19 @@ class CMTP(nn.Module):
         nodes = self.gnn(
             inputs.node_feat, inputs.node_mask, inputs.edge_index, inputs.edge_cat, inputs.edge_mask
         )
-        edges = None
+        edges = hops = None
         c = self.config
-        if c.neighbours_only or c.hop_bins or c.turn_embedding:
+        hop_bins = max(c.hop_bins, c.graph_attention_bins)
+        if c.neighbours_only or c.turn_embedding or hop_bins:
             b, n = inputs.node_mask.shape
             edges = torch.full((b, n, n), -1, dtype=torch.int8, device=nodes.device)
             rows = inputs.edge_mask.nonzero()[:, 0]
             ends = inputs.edge_index[inputs.edge_mask]
             edges[rows, ends[:, 0], ends[:, 1]] = inputs.edge_cat[inputs.edge_mask].to(torch.int8)
+        if hop_bins:
+            hops = hop_distances(edges >= 0, hop_bins).to(torch.int16)
         lang = self.language(inputs.tokens, inputs.token_mask)
-        return Context(nodes, inputs.node_mask, lang, inputs.token_mask, edges)
+        return Context(nodes, inputs.node_mask, lang, inputs.token_mask, edges, hops)
 
     def step(
         self, context: Context, prefix: torch.Tensor, return_attention: bool = False
@@ -197,9 +212,10 @@ class CMTP(nn.Module):
         )
         length = on_path.sum(1, keepdim=True)
         last = prefix.gather(1, (length - 1).clamp(min=0)).squeeze(1)
+        rows = torch.arange(k, device=prefix.device)
         x = context.nodes + self.traj_pos(pos_ids)
         if self.hop_embed is not None:
-            x = x + self.hop_embed(hop_distance(context.edges >= 0, last, self.config.hop_bins))
+            x = x + self.hop_embed(context.hops[rows, last].long().clamp(max=self.config.hop_bins))
         if self.turn_embed is not None:
             prev = prefix.gather(1, (length - 2).clamp(min=0)).squeeze(1)
             prev = prev.masked_fill(length.squeeze(1) < 2, -1)
@@ -209,12 +225,12 @@ class CMTP(nn.Module):
         if self.stop_token is not None:
             x = torch.cat([x, self.stop_token.expand(k, 1, -1)], 1)
             mask = torch.cat([mask, mask.new_ones(k, 1)], 1)
-        x = self.map_encoder(x, mask)
-        x, attention = self.cross(context.lang, context.lang_mask, x, mask, return_attention)
+        bias = self._graph_bias(context.hops) if self.graph_bias is not None else None
+        x = self.map_encoder(x, mask, bias)
+        x, attention = self.cross(context.lang, context.lang_mask, x, mask, return_attention, bias)
         logits = self.head(x).squeeze(-1)
         allowed = context.node_mask
         if self.config.neighbours_only:
-            rows = torch.arange(k, device=prefix.device)
             neighbours = context.edges[rows, last] >= 0
             # cmtp_r stops by repeating its last node; cmtp_ns may only wait at a dead end.
             if self.config.variant == "cmtp_r":
@@ -228,6 +244,14 @@ class CMTP(nn.Module):
         else:
             stop_logit = logits[:, n] if self.stop_token is not None else None
         return StepOutput(node_logits, stop_logit, attention)
+
+    def _graph_bias(self, hops: torch.Tensor) -> torch.Tensor:
+        """Per-head attention bias float [K, H, S, S] from pairwise hops int16 [K, N, N]."""
+        g = self.config.graph_attention_bins
+        ids = hops.long().clamp(max=g)
+        if self.stop_token is not None:  # the [STOP] token's row and column
+            ids = nn.functional.pad(ids, (0, 1, 0, 1), value=g + 1)
+        return self.graph_bias(ids).permute(0, 3, 1, 2)
 
     def forward(
         self, inputs: PlannerInputs, prefix: torch.Tensor, return_attention: bool = False

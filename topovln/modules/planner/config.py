@@ -86,6 +86,15 @@ class PlannerConfig:
     # every other node. Instructions say "turn left into the kitchen"; node features alone
     # leave the planner to learn each house's layout to ground that.
     turn_embedding: bool = False
+    # Graph-aware attention (not in the paper; Graphormer's spatial encoding, which DUET's
+    # graph-aware self-attention also uses; 0 = off): every self-attention over map tokens adds
+    # a learned per-head bias (zero at initialisation, shared by the layers) to its logits,
+    # indexed by the fewest-hop distance over the directed edges from the query node to the key
+    # node: 0 .. graph_attention_bins - 1 exactly, graph_attention_bins for farther or
+    # unreachable pairs, one more entry for pairs with [STOP]. Without it the map encoder and
+    # the cross-modal layers attend over the nodes as a set, and the map's structure reaches them
+    # only through the GNN's node features.
+    graph_attention_bins: int = 0
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
     max_steps: int = 20
     # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
@@ -112,7 +121,7 @@ class PlannerConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"PlannerConfig.{name}={value!r}: must be an integer >= 1")
-        for name in ("map_layers", "hop_bins"):
+        for name in ("map_layers", "hop_bins", "graph_attention_bins"):
             m = getattr(self, name)
             if not isinstance(m, int) or isinstance(m, bool) or m < 0:
                 raise ValueError(f"PlannerConfig.{name}={m!r}: must be an integer >= 0")

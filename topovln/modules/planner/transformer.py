@@ -1,7 +1,8 @@
 """LXMERT-style transformer parts: post-LN sub-layers, single-modality and cross-modal encoders.
 
 Masks follow the planner's convention, True = valid token (``scaled_dot_product_attention``'s
-boolean ``attn_mask`` convention too).
+boolean ``attn_mask`` convention too). Self-attention over map tokens may take an additive
+``bias`` [B, H, S, S] on its logits (the planner's graph-aware attention).
 """
 
 from __future__ import annotations
@@ -42,9 +43,11 @@ class Attention(nn.Module):
         context: torch.Tensor,
         context_mask: torch.Tensor,
         need_weights: bool = False,
+        logit_bias: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """(out [B, S, d], per-head weights [B, H, S, T] with ``need_weights``, else None);
-        ``context_mask`` [B, T] is True at valid context tokens."""
+        ``context_mask`` [B, T] is True at valid context tokens; ``logit_bias`` [B, H, S, T]
+        (or None) is added to the attention logits."""
         d = x.shape[-1]
         w, bias = self.in_proj_weight, self.in_proj_bias
         if x is context:
@@ -54,10 +57,15 @@ class Attention(nn.Module):
             k, v = F.linear(context, w[d:], bias[d:]).split(d, dim=-1)
         q, k, v = self._heads(q), self._heads(k), self._heads(v)
         mask = context_mask[:, None, None, :]
+        if logit_bias is not None:  # a float attn_mask is added to the logits
+            mask = logit_bias.masked_fill(~mask, -torch.inf)
         weights = None
         if need_weights:
             scores = (q @ k.transpose(-1, -2)) / math.sqrt(q.shape[-1])
-            weights = scores.masked_fill(~mask, -torch.inf).softmax(-1)
+            if logit_bias is None:
+                weights = scores.masked_fill(~mask, -torch.inf).softmax(-1)
+            else:
+                weights = (scores + mask).softmax(-1)
             out = F.dropout(weights, self.dropout, self.training) @ v
         else:
             p = self.dropout if self.training else 0.0
@@ -85,9 +93,10 @@ class AttentionSublayer(nn.Module):
         context: torch.Tensor,
         context_mask: torch.Tensor,
         need_weights: bool = False,
+        bias: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """`need_weights` also returns per-head weights [B, H, len(x), len(context)]."""
-        out, weights = self.attn(x, context, context_mask, need_weights)
+        out, weights = self.attn(x, context, context_mask, need_weights, bias)
         return self.norm(x + self.drop(out)), weights
 
 
@@ -119,8 +128,10 @@ class EncoderLayer(nn.Module):
         self.self_attn = AttentionSublayer(d_model, n_heads, dropout, attention_dropout)
         self.ff = FeedForwardSublayer(d_model, d_ff, dropout)
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        return self.ff(self.self_attn(x, x, mask)[0])
+    def forward(
+        self, x: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        return self.ff(self.self_attn(x, x, mask, bias=bias)[0])
 
 
 class Encoder(nn.Module):
@@ -141,9 +152,11 @@ class Encoder(nn.Module):
             for _ in range(n_layers)
         )
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, x: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None = None
+    ) -> torch.Tensor:
         for layer in self.layers:
-            x = layer(x, mask)
+            x = layer(x, mask, bias)
         return x
 
 
@@ -211,13 +224,15 @@ class CrossModalLayer(nn.Module):
         nodes: torch.Tensor,
         node_mask: torch.Tensor,
         need_weights: bool = False,
+        node_bias: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """Updated (lang, nodes) and, with `need_weights`, map -> language weights [B, H, S, L].
 
-        Without a language stream the returned language tokens are the input ones.
+        Without a language stream the returned language tokens are the input ones. `node_bias`
+        [B, H, S, S] is added to the map self-attention's logits.
         """
         nodes_x, weights = self.cross(nodes, lang, lang_mask, need_weights=need_weights)
-        nodes_x = self.map_ff(self.map_self(nodes_x, nodes_x, node_mask)[0])
+        nodes_x = self.map_ff(self.map_self(nodes_x, nodes_x, node_mask, bias=node_bias)[0])
         if self.lang_self is None or self.lang_ff is None:
             return lang, nodes_x, weights
         lang_x, _ = self.cross(lang, nodes, node_mask)
@@ -250,12 +265,14 @@ class CrossModalEncoder(nn.Module):
         nodes: torch.Tensor,
         node_mask: torch.Tensor,
         return_attention: bool = False,
+        node_bias: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Map tokens [B, S, d] and, with `return_attention`, layer-1 weights [B, H, S, L]."""
+        """Map tokens [B, S, d] and, with `return_attention`, layer-1 weights [B, H, S, L];
+        `node_bias` [B, H, S, S] joins every layer's map self-attention logits."""
         attention = None
         for i, layer in enumerate(self.layers):
             lang, nodes, weights = layer(
-                lang, lang_mask, nodes, node_mask, need_weights=return_attention and i == 0
+                lang, lang_mask, nodes, node_mask, return_attention and i == 0, node_bias
             )
             attention = weights if i == 0 else attention
         return nodes, attention
