@@ -124,6 +124,7 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"graph_attention_bins": 1.5}, "graph_attention_bins=1.5"),
         ({"turn_embedding": 1}, "turn_embedding=1"),
         ({"variant": "gnn", "connect_hops": True}, "connect_hops=True"),
+        ({"variant": "gnn", "instruction_global": True}, "instruction_global=True"),
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
@@ -280,7 +281,12 @@ def test_shapes_for_every_variant(variant: str) -> None:
     assert ((nodes >= 0).sum(1) == length).all()
 
 
-STRUCTURE = [{"hop_bins": 3}, {"turn_embedding": True}, {"graph_attention_bins": 3}]
+STRUCTURE = [
+    {"hop_bins": 3},
+    {"turn_embedding": True},
+    {"graph_attention_bins": 3},
+    {"instruction_global": True},
+]
 
 
 def randomise_zero_tables(model: torch.nn.Module) -> None:
@@ -293,7 +299,8 @@ def randomise_zero_tables(model: torch.nn.Module) -> None:
 @pytest.mark.parametrize(
     ("variant", "extra"),
     [(v, {}) for v in VARIANTS]
-    + [("cmtp", STRUCTURE[0]), ("cmtp_ns", STRUCTURE[1]), ("cmtp", STRUCTURE[2])],
+    + [("cmtp", STRUCTURE[0]), ("cmtp_ns", STRUCTURE[1]), ("cmtp", STRUCTURE[2])]
+    + [("cmtp_bce", STRUCTURE[3])],
 )
 def test_padding_does_not_change_outputs(variant: str, extra: dict) -> None:
     td = random_batch(4)
@@ -319,7 +326,8 @@ def test_padding_does_not_change_outputs(variant: str, extra: dict) -> None:
     ("variant", "extra"),
     [(v, {}) for v in CMTP_VARIANTS]
     + [("cmtp", {"hop_bins": 2}), ("cmtp_r", {"hop_bins": 4}), ("cmtp_bce", STRUCTURE[1])]
-    + [("cmtp", {"graph_attention_bins": 2, "hop_bins": 4}), ("cmtp_ns", STRUCTURE[2])],
+    + [("cmtp", {"graph_attention_bins": 2, "hop_bins": 4}), ("cmtp_ns", STRUCTURE[2])]
+    + [("cmtp_r", STRUCTURE[3])],
 )
 def test_teacher_forced_logits_equal_step_by_step(variant: str, extra: dict) -> None:
     td = random_batch(6, t_max=4)

@@ -19,7 +19,7 @@ from topovln.modules.planner.batch import PlannerInputs, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import Means, goal_loss, mean_of
-from topovln.modules.planner.transformer import LanguageEncoder
+from topovln.modules.planner.transformer import LanguageEncoder, mean_pool
 
 
 @dataclass
@@ -55,9 +55,7 @@ class GNNPlanner(nn.Module):
 
     def forward(self, inputs: PlannerInputs) -> torch.Tensor:
         """Goal logits [B, N], -inf at padded nodes."""
-        lang = self.language(inputs.tokens, inputs.token_mask)
-        weight = inputs.token_mask.float()[..., None]
-        pooled = (lang * weight).sum(1) / weight.sum(1)
+        pooled = mean_pool(self.language(inputs.tokens, inputs.token_mask), inputs.token_mask)
         b, n = inputs.node_mask.shape
         is_start = torch.arange(n, device=inputs.start.device)[None] == inputs.start[:, None]
         nodes = self.gnn(

@@ -12,6 +12,8 @@ Design choices the paper leaves open:
   DUET's graph-aware attention), every map self-attention adds a learned per-head bias indexed
   by the fewest-hop distance from query node to key node (one table shared by the layers, zero at
   initialisation; pairs with [STOP] have their own entry).
+- With instruction_global (an addition to the paper), the GNN's global feature is the pooled
+  instruction (as in the GNN baseline) instead of a learned vector.
 - The [STOP] token (cmtp, cmtp_bce) is a learned vector appended to the map sequence before the
   map encoder, so it attends to the map there and to the instruction in the cross-modal layers.
 - With neighbours_only, cmtp_r may also repeat its last node (its stop action) and cmtp_ns
@@ -35,7 +37,12 @@ from topovln.modules.planner.batch import PlannerInputs, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import Means, mean_of, step_loss
-from topovln.modules.planner.transformer import CrossModalEncoder, Encoder, LanguageEncoder
+from topovln.modules.planner.transformer import (
+    CrossModalEncoder,
+    Encoder,
+    LanguageEncoder,
+    mean_pool,
+)
 
 
 @dataclass
@@ -156,8 +163,9 @@ class CMTP(nn.Module):
         if config.variant == "gnn":
             raise ValueError("CMTP: config.variant='gnn' is the GNN baseline (GNNPlanner)")
         c = self.config = config
-        self.gnn = GNN(c)
+        self.gnn = GNN(c, learned_global=not c.instruction_global)
         self.language = LanguageEncoder(c)
+        self.to_global = nn.Linear(c.d_model, c.gnn_global_dim) if c.instruction_global else None
         self.traj_pos = nn.Embedding(c.n_traj_positions + 1, c.d_model)
         self.hop_embed = nn.Embedding(c.hop_bins + 1, c.d_model) if c.hop_bins else None
         self.turn_embed = nn.Embedding(N_TURN_IDS, c.d_model) if c.turn_embedding else None
@@ -178,8 +186,17 @@ class CMTP(nn.Module):
 
     def encode(self, inputs: PlannerInputs) -> Context:
         """Run the GNN and the language encoder once per batch."""
+        lang = self.language(inputs.tokens, inputs.token_mask)
+        global_feat = None
+        if self.to_global is not None:
+            global_feat = self.to_global(mean_pool(lang, inputs.token_mask))
         nodes = self.gnn(
-            inputs.node_feat, inputs.node_mask, inputs.edge_index, inputs.edge_cat, inputs.edge_mask
+            inputs.node_feat,
+            inputs.node_mask,
+            inputs.edge_index,
+            inputs.edge_cat,
+            inputs.edge_mask,
+            global_feat=global_feat,
         )
         edges = hops = None
         c = self.config
@@ -192,7 +209,6 @@ class CMTP(nn.Module):
             edges[rows, ends[:, 0], ends[:, 1]] = inputs.edge_cat[inputs.edge_mask].to(torch.int8)
         if hop_bins:
             hops = hop_distances(edges >= 0, hop_bins).to(torch.int16)
-        lang = self.language(inputs.tokens, inputs.token_mask)
         return Context(nodes, inputs.node_mask, lang, inputs.token_mask, edges, hops)
 
     def step(

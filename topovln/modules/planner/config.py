@@ -95,6 +95,11 @@ class PlannerConfig:
     # the cross-modal layers attend over the nodes as a set, and the map's structure reaches them
     # only through the GNN's node features.
     graph_attention_bins: int = 0
+    # Instruction-conditioned GNN (not in the paper, where CMTP's GNN has a learned global
+    # feature): the cmtp variants' GNN takes as its global feature the mean-pooled, projected
+    # output of the language encoder, as the GNN baseline's does, so message passing over the
+    # map already knows the instruction before the cross-modal layers see the nodes.
+    instruction_global: bool = False
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
     max_steps: int = 20
     # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
@@ -136,7 +141,7 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
             )
-        for name in ("neighbours_only", "turn_embedding", "connect_hops"):
+        for name in ("neighbours_only", "turn_embedding", "connect_hops", "instruction_global"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"PlannerConfig.{name}={getattr(self, name)!r}: must be True or False"
@@ -152,6 +157,11 @@ class PlannerConfig:
                     f"PlannerConfig.n_traj_positions={self.n_traj_positions!r}: must be >= "
                     f"max_steps={self.max_steps!r} (decoding prefixes reach max_steps nodes)"
                 )
+        elif self.instruction_global:
+            raise ValueError(
+                "PlannerConfig.instruction_global=True: variant 'gnn' conditions its GNN on the "
+                "instruction always"
+            )
         elif self.connect_hops:
             raise ValueError(
                 "PlannerConfig.connect_hops=True: variant 'gnn' plans shortest paths, which "

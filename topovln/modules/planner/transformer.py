@@ -160,6 +160,12 @@ class Encoder(nn.Module):
         return x
 
 
+def mean_pool(tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean of tokens [B, L, d] over their valid positions (mask bool [B, L]): [B, d]."""
+    weight = mask.to(tokens.dtype)[..., None]
+    return (tokens * weight).sum(1) / weight.sum(1)
+
+
 class LanguageEncoder(nn.Module):
     """LayerNorm(WordEmbed(w_i) + IdxEmbed(i)), then self-attention layers: [B, L, d_model]."""
 
