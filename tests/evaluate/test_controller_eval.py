@@ -28,10 +28,22 @@ from topovln.sim import Action, PanoramaConfig, SimConfig
 from topovln.train import EpisodeResult, save_controller
 
 
-def result(kind: int, success: bool, steps: float = 10.0, path: float = 4.0) -> EpisodeResult:
+def result(
+    kind: int,
+    success: bool,
+    steps: float = 10.0,
+    path: float = 4.0,
+    stopped: bool = True,
+    distance: float = 0.0,
+) -> EpisodeResult:
     metrics = dict.fromkeys(METRICS, 0.0)
     metrics.update(
-        success=float(success), steps=steps, path_length=path, shortest_path=2.0, nodes_reached=2.0
+        success=float(success),
+        steps=steps,
+        path_length=path,
+        shortest_path=2.0,
+        nodes_reached=2.0,
+        distance_to_goal=distance,
     )
     return EpisodeResult(
         env=0,
@@ -41,7 +53,7 @@ def result(kind: int, success: bool, steps: float = 10.0, path: float = 4.0) -> 
         plan_length=3,
         plan_positions=np.zeros((3, 2)),
         metrics=metrics,
-        stopped=True,
+        stopped=stopped,
     )
 
 
@@ -72,6 +84,22 @@ def test_rows_and_table_follow_the_paper_layout():
     assert "| Pointgoal | 50.0 / 100.0 | 0.0 / - |" in table
     assert "| Predefined | 100.0 / 0.0 | - / - |" in table
     assert setting_name(5.0) == "sigma2=5" and setting_name(2.5) == "sigma2=2.5"
+
+
+def test_rows_say_where_the_failures_end():
+    episodes = [
+        result(0, True, distance=0.5),
+        result(0, False, stopped=False, distance=3.0),
+        result(0, False, distance=1.0),
+        result(1, True),
+    ]
+    pointgoal, ag = summarize(episodes, "unbiased", "unseen")
+    assert pointgoal["stopped"] == pytest.approx(2 / 3)
+    assert pointgoal["failures_stopped"] == 0.5
+    assert pointgoal["failures_distance_to_goal"] == pytest.approx(2.0)
+    assert pointgoal["distance_to_goal"] == pytest.approx(4.5 / 3)
+    assert ag["stopped"] == 1.0
+    assert ag["failures_stopped"] is None and ag["failures_distance_to_goal"] is None
 
 
 @pytest.fixture(scope="module")

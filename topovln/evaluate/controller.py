@@ -11,7 +11,10 @@ The run directory receives ``results.json`` (a list of rows, one per (setting, m
 (fraction), ``success_ci`` ([low, high], Wilson 95%), ``episodes``, ``spl`` and the means of the
 diagnostics ``oscillations``, ``reversals``, ``premature_advances``, ``collisions``, ``steps``,
 ``path_length``, ``distance_to_goal``, ``shortest_path`` (of the task) and ``progress`` (plan
-nodes reached / nodes after the start)), ``table.md`` (Table 2's layout: success in percent,
+nodes reached / nodes after the start); ``stopped``, the share of episodes ended by STOP (the
+rest ran into the step limit), and where the failures end: ``failures_stopped`` (the share of
+failed episodes ended by STOP) and ``failures_distance_to_goal`` (their mean distance to the
+final node), null without failures), ``table.md`` (Table 2's layout: success in percent,
 seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and panoramas with the
 chosen direction). With ``sector_samples``, ``sectors.json`` scores C_high alone on fresh expert
 samples of each split (sector accuracy, within one sector, distance error).
@@ -288,6 +291,14 @@ def summarize(results: list[EpisodeResult], setting: str, split: str) -> list[di
             ),
         }
         row.update({name: float(np.mean([r.metrics[name] for r in sel])) for name in DIAGNOSTICS})
+        failures = [r for r in sel if not r.metrics["success"]]
+        row["stopped"] = float(np.mean([r.stopped for r in sel]))
+        row["failures_stopped"] = (
+            float(np.mean([r.stopped for r in failures])) if failures else None
+        )
+        row["failures_distance_to_goal"] = (
+            float(np.mean([r.metrics["distance_to_goal"] for r in failures])) if failures else None
+        )
         rows.append(row)
     return rows
 
