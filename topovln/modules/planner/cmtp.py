@@ -59,6 +59,9 @@ class Context:
     # int16 [K, N, N]: fewest hops i -> j, clipped at max(hop_bins, graph_attention_bins); built
     # when either is > 0
     hops: torch.Tensor | None
+    # float [K, H, S, S]: the map self-attention's logit bias (graph_attention_bins), the same at
+    # every plan step, so built once per encoding
+    attention_bias: torch.Tensor | None
 
     def select(self, rows: torch.Tensor) -> Context:
         """The context of batch rows `rows` (int64 [K'], repeats allowed)."""
@@ -200,16 +203,17 @@ class CMTP(nn.Module):
         )
         edges = hops = None
         c = self.config
-        hop_bins = max(c.hop_bins, c.graph_attention_bins)
-        if c.neighbours_only or c.turn_embedding or hop_bins:
+        hop_clip = max(c.hop_bins, c.graph_attention_bins)
+        if c.neighbours_only or c.turn_embedding or hop_clip:
             b, n = inputs.node_mask.shape
             edges = torch.full((b, n, n), -1, dtype=torch.int8, device=nodes.device)
             rows = inputs.edge_mask.nonzero()[:, 0]
             ends = inputs.edge_index[inputs.edge_mask]
             edges[rows, ends[:, 0], ends[:, 1]] = inputs.edge_cat[inputs.edge_mask].to(torch.int8)
-        if hop_bins:
-            hops = hop_distances(edges >= 0, hop_bins).to(torch.int16)
-        return Context(nodes, inputs.node_mask, lang, inputs.token_mask, edges, hops)
+        if hop_clip:
+            hops = hop_distances(edges >= 0, hop_clip).to(torch.int16)
+        bias = self._graph_bias(hops) if self.graph_bias is not None else None
+        return Context(nodes, inputs.node_mask, lang, inputs.token_mask, edges, hops, bias)
 
     def step(
         self, context: Context, prefix: torch.Tensor, return_attention: bool = False
@@ -241,7 +245,7 @@ class CMTP(nn.Module):
         if self.stop_token is not None:
             x = torch.cat([x, self.stop_token.expand(k, 1, -1)], 1)
             mask = torch.cat([mask, mask.new_ones(k, 1)], 1)
-        bias = self._graph_bias(context.hops) if self.graph_bias is not None else None
+        bias = context.attention_bias
         x = self.map_encoder(x, mask, bias)
         x, attention = self.cross(context.lang, context.lang_mask, x, mask, return_attention, bias)
         logits = self.head(x).squeeze(-1)

@@ -2,7 +2,7 @@
 
 Masks follow the planner's convention, True = valid token (``scaled_dot_product_attention``'s
 boolean ``attn_mask`` convention too). Self-attention over map tokens may take an additive
-``bias`` [B, H, S, S] on its logits (the planner's graph-aware attention).
+``logit_bias`` [B, H, S, S] on its logits (the planner's graph-aware attention).
 """
 
 from __future__ import annotations
@@ -93,10 +93,10 @@ class AttentionSublayer(nn.Module):
         context: torch.Tensor,
         context_mask: torch.Tensor,
         need_weights: bool = False,
-        bias: torch.Tensor | None = None,
+        logit_bias: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """`need_weights` also returns per-head weights [B, H, len(x), len(context)]."""
-        out, weights = self.attn(x, context, context_mask, need_weights, bias)
+        out, weights = self.attn(x, context, context_mask, need_weights, logit_bias)
         return self.norm(x + self.drop(out)), weights
 
 
@@ -129,9 +129,9 @@ class EncoderLayer(nn.Module):
         self.ff = FeedForwardSublayer(d_model, d_ff, dropout)
 
     def forward(
-        self, x: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None = None
+        self, x: torch.Tensor, mask: torch.Tensor, logit_bias: torch.Tensor | None = None
     ) -> torch.Tensor:
-        return self.ff(self.self_attn(x, x, mask, bias=bias)[0])
+        return self.ff(self.self_attn(x, x, mask, logit_bias=logit_bias)[0])
 
 
 class Encoder(nn.Module):
@@ -153,10 +153,10 @@ class Encoder(nn.Module):
         )
 
     def forward(
-        self, x: torch.Tensor, mask: torch.Tensor, bias: torch.Tensor | None = None
+        self, x: torch.Tensor, mask: torch.Tensor, logit_bias: torch.Tensor | None = None
     ) -> torch.Tensor:
         for layer in self.layers:
-            x = layer(x, mask, bias)
+            x = layer(x, mask, logit_bias)
         return x
 
 
@@ -238,7 +238,7 @@ class CrossModalLayer(nn.Module):
         [B, H, S, S] is added to the map self-attention's logits.
         """
         nodes_x, weights = self.cross(nodes, lang, lang_mask, need_weights=need_weights)
-        nodes_x = self.map_ff(self.map_self(nodes_x, nodes_x, node_mask, bias=node_bias)[0])
+        nodes_x = self.map_ff(self.map_self(nodes_x, nodes_x, node_mask, logit_bias=node_bias)[0])
         if self.lang_self is None or self.lang_ff is None:
             return lang, nodes_x, weights
         lang_x, _ = self.cross(lang, nodes, node_mask)
