@@ -310,3 +310,8 @@ def test_oracle_controller_follows_the_expert_direction_and_localisation():
 def test_unknown_oracle_is_an_error():
     with pytest.raises(ValueError, match="oracle='perfect'"):
         ControllerEvalConfig(oracle="perfect")
+
+
+def test_unknown_low_level_is_an_error():
+    with pytest.raises(ValueError, match="low_level='pid': expected one of"):
+        ControllerEvalConfig(low_level="pid")

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from topovln.modules.controller import (
+    ClearanceController,
     ControllerConfig,
     ControllerLoss,
     FacingController,
@@ -244,9 +245,73 @@ def test_facing_controller(heading_sector, target, expected, turns):
 
 
 def test_low_level_registry():
-    assert isinstance(build_low_level("facing"), FacingController)
-    with pytest.raises(ValueError, match="unknown low-level controller 'pid'"):
-        build_low_level("pid")
+    cfg = ControllerConfig.preset("cpu")
+    assert isinstance(build_low_level(cfg), FacingController)
+    clear = build_low_level(ControllerConfig.preset("cpu", low_level="clearance", clearance=0.4))
+    assert isinstance(clear, ClearanceController)
+    assert clear.reach == pytest.approx(0.4 + cfg.body_radius)
+    with pytest.raises(ValueError, match="low_level='pid': expected one of"):
+        ControllerConfig.preset("cpu", low_level="pid")
+
+
+def room_depth(wall_x: float | None, height: int = 32, width: int = 96) -> torch.Tensor:
+    """Depth [1, H, W, 1] of the sim's default rig (1.25 m, 90 degrees) over a flat floor, with a
+    wall across world +x at ``wall_x`` metres (None: no wall), far (15 m) where nothing is hit."""
+    vfov = math.pi / 2
+    elevation = vfov / 2 - (np.arange(height) + 0.5) * vfov / height
+    yaw = -np.arange(width) * 2 * math.pi / width  # column 0 faces +x, clockwise
+    e, y = np.meshgrid(elevation, yaw, indexing="ij")
+    with np.errstate(divide="ignore"):
+        floor = np.where(e < 0, 1.25 / -np.sin(e), np.inf)
+        along_x = np.cos(e) * np.cos(y)
+        wall = np.where(along_x > 0, (wall_x or np.inf) / along_x, np.inf)
+    depth = np.minimum(np.minimum(floor, wall), 15.0).astype(np.float32)
+    return torch.from_numpy(depth)[None, ..., None]
+
+
+def test_clearance_sees_a_wall_ahead_and_never_the_floor():
+    c_low = ClearanceController()
+    assert not c_low.blocked(room_depth(None)).any()  # floor alone: every way is free
+    blocked = c_low.blocked(room_depth(0.35))[0]
+    assert blocked[0] and blocked[1] and blocked[23]  # into the wall and 15 degrees either side
+    assert not blocked[6:19].any()  # along it (90 degrees: 0.35 m > the body radius) and away
+    assert not c_low.blocked(room_depth(0.6))[0].any()  # beyond clearance + body radius
+
+
+@pytest.mark.parametrize(
+    ("peaks", "wall_x", "expected"),
+    [
+        ({0: 3.0, 6: 1.0}, None, Action.FORWARD),  # nothing in the way: the paper's rule
+        ({0: 3.0, 6: 1.0}, 0.35, Action.TURN_LEFT),  # blocked: towards the best free sector (6)
+        ({0: 3.0, 18: 1.0}, 0.35, Action.TURN_RIGHT),
+        ({6: 3.0, 0: 2.0}, 0.35, Action.TURN_LEFT),  # the best sector free: unchanged
+    ],
+)
+def test_clearance_controller_turns_to_the_best_free_sector(peaks, wall_x, expected):
+    phi = torch.softmax(logits_with_peaks(peaks), -1)
+    action = ClearanceController()(phi, heading_of(0), room_depth(wall_x))
+    assert action.shape == (1,) and action.item() == expected
+    if wall_x is None:
+        assert action.item() == FacingController()(phi, heading_of(0)).item()
+
+
+def test_clearance_controller_walks_on_where_every_sector_is_blocked():
+    phi = torch.softmax(logits_with_peaks({0: 3.0}), -1)
+    closet = torch.full((1, 32, 96, 1), 0.2)
+    assert ClearanceController().blocked(closet).all()
+    assert ClearanceController()(phi, heading_of(0), closet).item() == Action.FORWARD
+
+
+def test_clearance_controller_rejects_bad_geometry_and_shapes():
+    with pytest.raises(ValueError, match="must be in .0, 0.080. m, where a 150 degree panorama"):
+        ClearanceController(vertical_fov_deg=150.0, camera_height=0.3)
+    with pytest.raises(ValueError, match="ControllerConfig.clearance=0"):
+        ControllerConfig.preset("cpu", clearance=0)
+    with pytest.raises(ValueError, match="expected depth"):
+        ClearanceController().blocked(torch.zeros(32, 96))
+    with pytest.raises(ValueError, match="does not match phi_biased"):
+        phi = torch.softmax(torch.zeros(2, 24), -1)
+        ClearanceController()(phi, torch.zeros(2, 1), room_depth(None))
 
 
 # --- loss and rotation augmentation ------------------------------------------------------------

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import pickle
+from dataclasses import replace
 
 import pytest
 import torch
@@ -20,6 +21,7 @@ from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 from torchrl.modules import get_primers_from_module
 
+from topovln.envs.nav import NavEnvConfig
 from topovln.keys import (
     ACTION,
     CTRL_PHI_BIASED,
@@ -35,8 +37,15 @@ from topovln.keys import (
     PLAN_PANO,
 )
 from topovln.modules.controller import ControllerConfig, HighLevelController
-from topovln.policies import DaggerMixing, build_controller_policy, dagger_policy
+from topovln.policies import (
+    DaggerMixing,
+    build_controller_policy,
+    dagger_policy,
+    with_env_geometry,
+)
+from topovln.sim import SimConfig
 from topovln.sim.kinematics import Action
+from topovln.sim.rig import PanoramaConfig
 from topovln.world.geometry import SECTOR_RAD, TURN_RAD
 
 H, W, K_MAX = 2, 24, 5
@@ -349,3 +358,54 @@ def test_beta_is_a_buffer_that_ships_with_the_weights_and_pickles():
     with pytest.raises(ValueError, match=r"beta=1\.5 must be in \[0, 1\]"):
         mixing.set_beta(1.5)
     assert math.isclose(mixing.beta.item(), 0.25)
+
+
+# --- the clearance C_low ------------------------------------------------------------------------
+
+
+def test_clearance_c_low_reads_the_depth_and_steers_round_what_it_sees():
+    cfg = replace(CFG, low_level="clearance")
+    policy = build_controller_policy(cfg, stub(2))  # both aim at sector 0, the rest level
+    assert OBS_DEPTH in policy.module[2].in_keys
+    td = step_td(k=[1, 1], length=[3, 3])
+    td[OBS_DEPTH][1, 1, 0] = 0.3  # env 1: something 0.28 m away (below the horizon) at yaw 0
+    out = run(policy, td)
+    # env 1: sectors 0-2 and 22-23 are blocked, so it turns to the first best free one (3)
+    assert out[ACTION].tolist() == [Action.FORWARD, Action.TURN_LEFT]
+    assert out[CTRL_PHI_PREV].squeeze(-1).tolist() == [0, 0]  # the bias still follows phi'
+
+
+def test_env_geometry_reaches_the_clearance_c_low():
+    nav = NavEnvConfig(
+        sim=SimConfig(pano=PanoramaConfig(camera_height=1.0, vertical_fov_deg=80.0)),
+        agent_radius=0.2,
+    )
+    cfg = with_env_geometry(CFG, nav, "clearance")
+    assert (cfg.low_level, cfg.camera_height, cfg.vertical_fov_deg, cfg.body_radius) == (
+        "clearance",
+        1.0,
+        80.0,
+        0.2,
+    )
+    assert with_env_geometry(CFG, nav).low_level == CFG.low_level
+    # The VLN env builds its rig from these defaults (evaluate/vln.py), so they must agree.
+    default = with_env_geometry(ControllerConfig(), NavEnvConfig())
+    assert default == ControllerConfig()
+
+
+def test_a_recipe_picks_the_clearance_c_low_of_a_learned_controller(tmp_path):
+    from topovln.modules.controller import ClearanceController
+    from topovln.modules.controller.checkpoint import save_controller
+    from topovln.policies.registry import AgentContext, ControllerSpec, build_controller_component
+
+    path = save_controller(tmp_path / "controller.pt", CFG, HighLevelController(CFG))
+    ctx = AgentContext("ag", K_MAX, 0, "")
+    built = build_controller_component(
+        ControllerSpec("learned", checkpoint=str(path), low_level="clearance"), ctx
+    )
+    assert built.label == "Learned (sigma2=3, clearance C_low)"
+    assert isinstance(built.module.module[2].module, ClearanceController)
+    plain = build_controller_component(ControllerSpec("learned", checkpoint=str(path)), ctx)
+    assert plain.label == "Learned (sigma2=3)"
+    with pytest.raises(ValueError, match="ControllerSpec.low_level='pid': expected one of"):
+        ControllerSpec("learned", checkpoint=str(path), low_level="pid")

@@ -44,9 +44,13 @@ from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
 from topovln.errors import require_at_least
 from topovln.evaluate.metrics import spl, wilson_interval
 from topovln.io import atomic_write_text
-from topovln.modules.controller import ControllerConfig, HighLevelController
+from topovln.modules.controller import (
+    LOW_LEVEL_CONTROLLERS,
+    ControllerConfig,
+    HighLevelController,
+)
 from topovln.modules.controller.checkpoint import load_controller
-from topovln.policies import build_controller_policy
+from topovln.policies import build_controller_policy, with_env_geometry
 from topovln.train.collection import ExpertLocalisation, task_envs
 from topovln.train.controller import DaggerConfig, accuracy, expert_samples
 from topovln.train.rollouts import EpisodeResult, run_episodes
@@ -101,6 +105,9 @@ class ControllerEvalConfig:
     """Override of the localisation threshold d (m); null keeps the trained controller's."""
     rotation_ensemble: int | None = None
     """Override of the controller's inference-time rotation ensemble (1 = off); null keeps it."""
+    low_level: str | None = None
+    """Override of the controller's C_low ("facing", the paper's, or "clearance"); null keeps
+    it. The clearance C_low's camera and body geometry are this env's."""
     oracle: str = "none"
     """Diagnostics: "localisation" replaces C_high's localisation by the privileged one (k = the
     first plan node not reached yet), so failures come from the waypoint directions alone;
@@ -137,6 +144,11 @@ class ControllerEvalConfig:
             raise ValueError(
                 f"ControllerEvalConfig.oracle={self.oracle!r}: expected one of {ORACLES}"
             )
+        if self.low_level is not None and self.low_level not in LOW_LEVEL_CONTROLLERS:
+            raise ValueError(
+                f"ControllerEvalConfig.low_level={self.low_level!r}: expected one of "
+                f"{sorted(LOW_LEVEL_CONTROLLERS)} or null"
+            )
         if self.localisation_threshold is not None and not self.localisation_threshold > 0:
             raise ValueError(
                 f"ControllerEvalConfig.localisation_threshold={self.localisation_threshold}: "
@@ -158,6 +170,7 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
         ctrl_cfg = replace(ctrl_cfg, localisation_threshold=config.localisation_threshold)
     if config.rotation_ensemble is not None:
         ctrl_cfg = replace(ctrl_cfg, rotation_ensemble=config.rotation_ensemble)
+    ctrl_cfg = with_env_geometry(ctrl_cfg, config.env.nav, config.low_level)
     device = resolve_device(config.device)
     rows: list[dict[str, Any]] = []
     sectors: list[dict[str, Any]] = []

@@ -5,6 +5,7 @@ from topovln.policies.controller import (
     SubgoalLocaliser,
     build_controller_policy,
     controller_state_primer,
+    with_env_geometry,
 )
 from topovln.policies.dagger import DaggerMixing, dagger_policy
 
@@ -15,4 +16,5 @@ __all__ = [
     "build_controller_policy",
     "controller_state_primer",
     "dagger_policy",
+    "with_env_geometry",
 ]

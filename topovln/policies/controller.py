@@ -8,7 +8,7 @@ One call is one env step for every env of the batch ([B] or [B, T] leading dims)
    acts on no such step; re-running keeps one action per env step), at most
    ``config.max_advances`` times. k == length means the plan is finished.
 2. ``StubbornnessBias`` with ``("ctrl", "phi_prev")``.
-3. C_low -> ``"action"``.
+3. C_low -> ``"action"`` (one that ``reads_depth`` also reads the observation's depth).
 4. ``PlanFinisher``: STOP where the plan is finished; writes the new ``("ctrl", "phi_prev")``.
 
 State: the policy reads ``("plan", "k")`` (current subgoal index into the plan, 1 at reset) and
@@ -32,6 +32,7 @@ Example:
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -39,6 +40,7 @@ from torch import nn
 from torchrl.data import Unbounded
 from torchrl.envs.transforms import TensorDictPrimer
 
+from topovln.envs.nav import NavEnvConfig
 from topovln.keys import (
     ACTION,
     CTRL_PHI_BIASED,
@@ -172,6 +174,21 @@ class PlanFinisher(nn.Module):
         return controller_state_primer()
 
 
+def with_env_geometry(
+    config: ControllerConfig, nav: NavEnvConfig, low_level: str | None = None
+) -> ControllerConfig:
+    """``config`` with the camera rig and body radius of the env ``nav`` (what the clearance C_low
+    reads its depth with) and, where given, ``low_level`` as its C_low."""
+    pano = nav.sim.pano
+    return replace(
+        config,
+        low_level=low_level or config.low_level,
+        camera_height=pano.camera_height,
+        vertical_fov_deg=pano.vertical_fov_deg,
+        body_radius=nav.agent_radius,
+    )
+
+
 def build_controller_policy(
     config: ControllerConfig,
     c_high: nn.Module,
@@ -188,7 +205,7 @@ def build_controller_policy(
     """
     if config.rotation_ensemble > 1:
         c_high = RotationEnsemble(c_high, config.rotation_ensemble)
-    c_low = build_low_level(config.low_level) if c_low is None else c_low
+    c_low = build_low_level(config) if c_low is None else c_low
     bias = StubbornnessBias(config.sigma2) if bias is None else bias
     return TensorDictSequential(
         TensorDictModule(
@@ -199,7 +216,12 @@ def build_controller_policy(
         TensorDictModule(
             bias, in_keys=[CTRL_PHI_LOGITS, CTRL_PHI_PREV], out_keys=[CTRL_PHI_BIASED]
         ),
-        TensorDictModule(c_low, in_keys=[CTRL_PHI_BIASED, OBS_HEADING], out_keys=[ACTION]),
+        TensorDictModule(
+            c_low,
+            in_keys=[CTRL_PHI_BIASED, OBS_HEADING]
+            + ([OBS_DEPTH] if getattr(c_low, "reads_depth", False) else []),
+            out_keys=[ACTION],
+        ),
         TensorDictModule(
             PlanFinisher(action_shape),
             in_keys=[ACTION, CTRL_PHI_BIASED, CTRL_PHI_PREV, PLAN_K, PLAN_LENGTH],

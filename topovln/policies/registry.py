@@ -33,6 +33,7 @@ from torchrl.envs.transforms import Transform
 
 from topovln import keys
 from topovln.envs.vln import ACTION_EXPERT
+from topovln.modules.controller import LOW_LEVEL_CONTROLLERS
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.modules.e2e import E2E_VARIANTS, load_e2e
 from topovln.modules.features import FeatureConfig
@@ -70,12 +71,21 @@ class ControllerSpec:
     """Controller file of a DAgger run (``<run>/controller.pt``) for the learned controller."""
     sigma2: float | None = 3.0
     """Stubbornness bias variance; null is unbiased (learned controller)."""
+    low_level: str | None = None
+    """C_low of the learned controller ("facing", the paper's, or "clearance"); null keeps the
+    checkpoint's. The VLN env's camera rig and body radius are the sim's defaults, which are
+    ControllerConfig's."""
     label: str | None = None
     """Row label in tables; null takes the registered controller's."""
 
     def __post_init__(self) -> None:
         if self.sigma2 is not None and not self.sigma2 > 0:
             raise ValueError(f"ControllerSpec.sigma2={self.sigma2!r}: must be > 0 or null")
+        if self.low_level is not None and self.low_level not in LOW_LEVEL_CONTROLLERS:
+            raise ValueError(
+                f"ControllerSpec.low_level={self.low_level!r}: expected one of "
+                f"{sorted(LOW_LEVEL_CONTROLLERS)} or null"
+            )
 
 
 @dataclass(frozen=True)
@@ -287,11 +297,13 @@ def _learned(spec: ControllerSpec, context: AgentContext) -> BuiltController:
     if not spec.checkpoint:
         raise ValueError("controller 'learned' needs a checkpoint (controller.checkpoint)")
     config, c_high = load_controller(spec.checkpoint)
-    config = replace(config, sigma2=spec.sigma2)
-    bias = "unbiased" if spec.sigma2 is None else f"sigma2={spec.sigma2:g}"
+    config = replace(config, sigma2=spec.sigma2, low_level=spec.low_level or config.low_level)
+    settings = ["unbiased" if spec.sigma2 is None else f"sigma2={spec.sigma2:g}"]
+    if config.low_level != "facing":
+        settings.append(f"{config.low_level} C_low")
     return BuiltController(
         build_controller_policy(config, c_high),
-        f"Learned ({bias})",
+        f"Learned ({', '.join(settings)})",
         pano_size=(config.pano_height, config.pano_width),
         depth_scale=config.depth_scale,
     )

@@ -8,6 +8,7 @@ from topovln.modules.controller.heads import HighLevelController
 from topovln.modules.controller.loss import ControllerLoss, rotate_panoramas, rotate_sample
 from topovln.modules.controller.low_level import (
     LOW_LEVEL_CONTROLLERS,
+    ClearanceController,
     FacingController,
     LowLevelController,
     build_low_level,
@@ -16,6 +17,7 @@ from topovln.modules.controller.low_level import (
 __all__ = [
     "LOW_LEVEL_CONTROLLERS",
     "PRESETS",
+    "ClearanceController",
     "ControllerConfig",
     "ControllerLoss",
     "FacingController",

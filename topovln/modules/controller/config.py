@@ -58,8 +58,18 @@ class ControllerConfig:
     localisation_threshold: float = 0.5
     # Subgoals consumed at most per env step (each one re-evaluates C_high in the same step).
     max_advances: int = 2
-    # Registry name of the low-level controller C_low.
+    # Registry name of the low-level controller C_low: "facing" (the paper's) or "clearance"
+    # (the same rule over the sectors the depth panorama shows free; low_level.py).
     low_level: str = "facing"
+    # Clearance C_low only: metres of straight path that must be free before a FORWARD (a 0.25 m
+    # step plus a margin for the navigation grid's 5 cm cells).
+    clearance: float = 0.3
+    # Clearance C_low only: the agent's radius, metres (envs.NavEnvConfig.agent_radius).
+    body_radius: float = 0.18
+    # Clearance C_low only: camera height above the floor, metres (sim.PanoramaConfig's).
+    camera_height: float = 1.25
+    # Clearance C_low only: elevation span of the panorama rows, degrees (sim.PanoramaConfig's).
+    vertical_fov_deg: float = 90.0
     # Weight of the direction cross-entropy in the loss (the paper uses 0.5).
     phi_loss_weight: float = 0.5
     # Weight of the distance MSE in the loss (the paper uses 0.5).
@@ -104,7 +114,14 @@ class ControllerConfig:
                     f"ControllerConfig.{name}={getattr(self, name)!r}: must have one entry per "
                     f"conv stage ({len(self.conv_channels)}, as conv_channels)"
                 )
-        for name in ("depth_scale", "localisation_threshold"):
+        for name in (
+            "depth_scale",
+            "localisation_threshold",
+            "clearance",
+            "body_radius",
+            "camera_height",
+            "vertical_fov_deg",
+        ):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value <= 0:
                 raise ValueError(f"ControllerConfig.{name}={value!r}: must be a number > 0")
@@ -123,6 +140,8 @@ class ControllerConfig:
                 f"ControllerConfig.low_level={self.low_level!r}: expected one of "
                 f"{sorted(LOW_LEVEL_CONTROLLERS)}"
             )
+        if self.low_level in LOW_LEVEL_CONTROLLERS:  # its own checks (geometry), named
+            LOW_LEVEL_CONTROLLERS[self.low_level].from_config(self)
         if not isinstance(self.augment_rotation, bool):
             raise ValueError(
                 f"ControllerConfig.augment_rotation={self.augment_rotation!r}: "

@@ -1,57 +1,175 @@
 """Low-level controllers C_low: a waypoint direction (biased phi) and the heading -> an action.
 
-A recipe names the implementation (`ControllerConfig.low_level`); `build_low_level` turns the name
-into a module. Every implementation reads ``phi_biased`` [..., 24] and ``heading`` [..., 1]
-(radians) and returns one int64 action per env, shape [...] (VLN-CE ids, `sim.kinematics.Action`).
+A recipe names the implementation (`ControllerConfig.low_level`); `build_low_level` turns the
+config into a module. Every implementation reads ``phi_biased`` [..., 24] and ``heading``
+[..., 1] (radians), one that sets ``reads_depth`` also the observation's depth panorama
+[..., H, W, 1] (metres), and returns one int64 action per env, shape [...] (VLN-CE ids,
+`sim.kinematics.Action`).
 
 Example:
-    >>> c_low = build_low_level("facing")
+    >>> c_low = build_low_level(ControllerConfig.preset("cpu"))
     >>> c_low(phi_biased, heading)  # FORWARD where the agent faces argmax(phi_biased), else a turn
 """
 
 from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, ClassVar
 
 import torch
 from torch import nn
 
 from topovln.modules.controller.sectors import sector_offset, yaw_to_sector
 from topovln.sim.kinematics import Action
-from topovln.world.geometry import N_SECTORS
+from topovln.world.geometry import N_SECTORS, SECTOR_RAD
+
+if TYPE_CHECKING:
+    from topovln.modules.controller.config import ControllerConfig
 
 
 class LowLevelController(nn.Module):
-    """Interface of C_low: ``forward(phi_biased [..., 24], heading [..., 1]) -> action [...]``."""
+    """Interface of C_low: ``forward(phi_biased [..., 24], heading [..., 1]) -> action [...]``,
+    with ``depth`` [..., H, W, 1] as a third argument where ``reads_depth``."""
+
+    reads_depth: ClassVar[bool] = False
+
+    @classmethod
+    def from_config(cls, config: ControllerConfig) -> LowLevelController:
+        """The controller for ``config`` (its C_low fields); without any: ``cls()``."""
+        return cls()
 
     def forward(self, phi_biased: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError(f"{type(self).__name__} must implement forward")
 
 
-class FacingController(LowLevelController):
-    """The paper's C_low: FORWARD if the heading's sector is argmax(phi'), else the shorter turn.
+def face_and_walk(target: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
+    """FORWARD where ``heading`` [..., 1] lies in sector ``target`` [...], else the shorter turn.
 
     TURN_LEFT (counter-clockwise, towards higher sector indices) when the target is 1..12 sectors
     counter-clockwise (a half-turn tie turns left), TURN_RIGHT otherwise.
     """
+    offset = sector_offset(target, yaw_to_sector(heading.squeeze(-1)))
+    turn = torch.where(offset <= N_SECTORS // 2, Action.TURN_LEFT, Action.TURN_RIGHT)
+    return torch.where(offset == 0, Action.FORWARD, turn).long()
+
+
+def _check_inputs(name: str, phi_biased: torch.Tensor, heading: torch.Tensor) -> None:
+    if phi_biased.shape[-1] != N_SECTORS or heading.shape[-1:] != (1,):
+        raise ValueError(
+            f"{name}: expected phi_biased [..., {N_SECTORS}] and heading [..., 1], "
+            f"got {tuple(phi_biased.shape)} and {tuple(heading.shape)}"
+        )
+
+
+class FacingController(LowLevelController):
+    """The paper's C_low: FORWARD if the heading's sector is argmax(phi'), else the shorter turn."""
 
     def forward(self, phi_biased: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
-        if phi_biased.shape[-1] != N_SECTORS or heading.shape[-1:] != (1,):
+        _check_inputs("FacingController", phi_biased, heading)
+        return face_and_walk(phi_biased.argmax(-1), heading)
+
+
+class ClearanceController(LowLevelController):
+    """The paper's rule over the sectors its depth shows free: it does not walk into a wall.
+
+    The paper's C_low walks towards argmax(phi') whatever lies there, and leaves room for "more
+    sophisticated robot-specific controllers" (appendix, C_low). This one keeps the rule and picks
+    the target among the sectors whose straight path is free: argmax of phi' over them (all
+    blocked: argmax(phi') as before). Free is judged from the current depth panorama alone (no
+    memory): every pixel at or below the horizon becomes a point of the floor plan, at horizontal
+    range depth * cos(elevation) in its column's world direction; sector s is blocked when a point
+    lies ahead of the agent along s's centre direction, within ``clearance + body_radius``, and
+    nearer than ``body_radius`` to that line (the swept body of a ``clearance`` metre step).
+
+    The floor never counts: below the horizon it is first seen at ``camera_height /
+    tan(vfov / 2)`` (1.25 m for the sim's default rig), beyond any point that can block (checked
+    here). Obstacles lower than the camera and nearer than that are below the field of view: it
+    cannot see them (nor can C_high).
+
+    Example:
+        >>> c_low = ClearanceController(vertical_fov_deg=90.0, camera_height=1.25)
+        >>> action = c_low(phi_biased, heading, depth)  # depth [..., H, W, 1], world-aligned
+    """
+
+    reads_depth = True
+
+    def __init__(
+        self,
+        vertical_fov_deg: float = 90.0,
+        camera_height: float = 1.25,
+        body_radius: float = 0.18,
+        clearance: float = 0.3,
+    ):
+        super().__init__()
+        reach = clearance + body_radius
+        nearest_floor = camera_height / math.tan(math.radians(vertical_fov_deg) / 2)
+        if not 0 < reach < nearest_floor:
             raise ValueError(
-                f"FacingController: expected phi_biased [..., {N_SECTORS}] and heading [..., 1], "
-                f"got {tuple(phi_biased.shape)} and {tuple(heading.shape)}"
+                f"ClearanceController: clearance + body_radius = {reach:.3f} m must be in "
+                f"(0, {nearest_floor:.3f}) m, where a {vertical_fov_deg:g} degree panorama from "
+                f"{camera_height:g} m first sees the floor"
             )
-        offset = sector_offset(phi_biased.argmax(-1), yaw_to_sector(heading.squeeze(-1)))
-        turn = torch.where(offset <= N_SECTORS // 2, Action.TURN_LEFT, Action.TURN_RIGHT)
-        return torch.where(offset == 0, Action.FORWARD, turn).long()
+        self.vertical_fov = math.radians(vertical_fov_deg)
+        self.body_radius = body_radius
+        self.reach = reach
+        yaw = torch.arange(N_SECTORS) * SECTOR_RAD
+        directions = torch.stack([yaw.cos(), yaw.sin()], -1)  # sector centres, [24, 2]
+        self.register_buffer("directions", directions, persistent=False)
+
+    @classmethod
+    def from_config(cls, config: ControllerConfig) -> ClearanceController:
+        return cls(
+            config.vertical_fov_deg, config.camera_height, config.body_radius, config.clearance
+        )
+
+    def blocked(self, depth: torch.Tensor) -> torch.Tensor:
+        """Sectors whose straight path is not free: bool [..., 24] from depth [..., H, W, 1]."""
+        if depth.ndim < 3 or depth.shape[-1] != 1:
+            raise ValueError(
+                f"ClearanceController: expected depth [..., H, W, 1], got {tuple(depth.shape)}"
+            )
+        h, w = depth.shape[-3:-1]
+        rows = torch.arange(h, device=depth.device, dtype=torch.float32)
+        elevation = self.vertical_fov / 2 - (rows + 0.5) * self.vertical_fov / h
+        # Rows above the horizon add only the ceiling: walls show at and below it as well.
+        first = int((elevation <= 0).nonzero()[0])
+        r = depth[..., first:, :, 0].float() * elevation[first:].cos().unsqueeze(-1)  # [..., h', W]
+        yaw = -torch.arange(w, device=depth.device, dtype=torch.float32) * (2 * math.pi / w)
+        points = torch.stack([r * yaw.cos(), r * yaw.sin()], -1).flatten(-3, -2)  # [..., P, 2]
+        u = self.directions.to(points.dtype)
+        along = points @ u.T  # [..., P, 24]
+        across = points @ torch.stack([-u[:, 1], u[:, 0]], -1).T
+        hit = (along > 0) & (along < self.reach) & (across.abs() < self.body_radius)
+        return hit.any(-2)
+
+    def forward(
+        self, phi_biased: torch.Tensor, heading: torch.Tensor, depth: torch.Tensor
+    ) -> torch.Tensor:
+        _check_inputs("ClearanceController", phi_biased, heading)
+        blocked = self.blocked(depth)
+        if blocked.shape != phi_biased.shape:
+            raise ValueError(
+                f"ClearanceController: depth {tuple(depth.shape)} does not match phi_biased "
+                f"{tuple(phi_biased.shape)} (one panorama per env)"
+            )
+        # phi' is a distribution (>= 0), so -1 on blocked sectors ranks them below every free one.
+        free_target = phi_biased.masked_fill(blocked, -1.0).argmax(-1)
+        target = torch.where(blocked.all(-1), phi_biased.argmax(-1), free_target)
+        return face_and_walk(target, heading)
 
 
-LOW_LEVEL_CONTROLLERS: dict[str, type[LowLevelController]] = {"facing": FacingController}
+LOW_LEVEL_CONTROLLERS: dict[str, type[LowLevelController]] = {
+    "facing": FacingController,
+    "clearance": ClearanceController,
+}
 
 
-def build_low_level(name: str) -> LowLevelController:
-    """The registered C_low called ``name`` (keys of `LOW_LEVEL_CONTROLLERS`)."""
+def build_low_level(config: ControllerConfig) -> LowLevelController:
+    """The registered C_low ``config.low_level`` (keys of `LOW_LEVEL_CONTROLLERS`)."""
+    name = config.low_level
     if name not in LOW_LEVEL_CONTROLLERS:
         raise ValueError(
             f"build_low_level: unknown low-level controller {name!r}; "
             f"expected one of {sorted(LOW_LEVEL_CONTROLLERS)}"
         )
-    return LOW_LEVEL_CONTROLLERS[name]()
+    return LOW_LEVEL_CONTROLLERS[name].from_config(config)
