@@ -16,7 +16,7 @@ from topovln.modules.planner import PLAN_START, PLAN_TARGET
 from topovln.modules.planner.checkpoint import load_planner, read_planner_checkpoint
 from topovln.train.planner import PlannerTrainConfig, plan_outcomes, train_planner, warmup_linear
 from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
-from topovln.train.planner_synthetic import tiny_planner
+from topovln.train.planner_synthetic import synthetic_config, tiny_planner, write_synthetic_dataset
 
 
 @pytest.fixture(scope="module")
@@ -221,3 +221,20 @@ def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, 
     )
     with pytest.raises(ValueError, match="another planner config"):
         train_planner(other, source, tmp_path / "bad", seed=0)
+
+
+def test_train_houses_keeps_the_first_houses_for_training_and_val_seen(train_config, tmp_path):
+    write_synthetic_dataset(
+        tmp_path / "data", tmp_path / "maps", synthetic_config(train_houses=2), seed=0
+    )
+    cfg = train_config(tmp_path, epochs=1, map_kind="ag", train_houses=1, val_split="val_seen")
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    houses = sorted({ep.scene_id for ep in source.episodes("train")})
+    assert len(houses) == 2
+    summary = train_planner(cfg, source, tmp_path / "run", seed=0)
+    for split, key in (("train", "train_samples"), ("val_seen", "val_samples")):
+        kept = [ep for ep in source.episodes(split) if ep.scene_id == houses[0]]
+        assert 0 < summary[key] == sum(ep.node_path("ag") is not None for ep in kept)
+    assert summary["train_houses"] == 1
+    with pytest.raises(ValueError, match="train_houses=3: .* has 2 train houses"):
+        train_planner(replace(cfg, train_houses=3), source, tmp_path / "bad", seed=0)

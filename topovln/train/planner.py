@@ -96,6 +96,9 @@ class PlannerTrainConfig:
     planner: PlannerConfig = field(default_factory=lambda: PlannerConfig.preset("paper"))
     # Node features; the "pretrained" encoder is pretrained first when its file is missing.
     features: FeatureConfig = field(default_factory=lambda: FeatureConfig.preset("paper"))
+    # Train on the episodes of the first this many train houses only (in scene-id order), and
+    # validate on val_seen's episodes in them; 0: every train house. For data-scaling runs.
+    train_houses: int = 0
     # Passes over the training samples.
     epochs: int = 30
     # Samples per optimiser step (paper: 16).
@@ -144,7 +147,7 @@ class PlannerTrainConfig:
         for name in ("epochs", "batch_size"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise bad(name, "an integer >= 1")
-        for name in ("prefixes_per_path", "bucket_pool"):
+        for name in ("prefixes_per_path", "bucket_pool", "train_houses"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
                 raise bad(name, "an integer >= 0")
         check_device(self)
@@ -192,6 +195,18 @@ class PlannerTrainConfig:
 
 
 Log = Callable[[Mapping[str, float], int], None]  # (metrics, step), e.g. Run.log_scalars
+
+
+def train_houses(source: DatasetMaps, n: int) -> set[str] | None:
+    """Scene ids of the first ``n`` train houses (scene-id order); None for 0 (every one)."""
+    if not n:
+        return None
+    scenes = sorted({ep.scene_id for ep in source.episodes("train")})
+    if n > len(scenes):
+        raise ValueError(
+            f"PlannerTrainConfig.train_houses={n}: {source.root} has {len(scenes)} train houses"
+        )
+    return set(scenes[:n])
 
 
 def pretrain_node_encoder(
@@ -356,8 +371,12 @@ def train_planner(
         kinds = map_kinds(config.map_kind)
         load = time.perf_counter()
         cache, tokens, nodes = config.features.cache_dir, pcfg.max_instr_len, pcfg.n_traj_positions
-        train = load_planner_data(source, "train", kinds, extractor, cache, tokens, nodes)
-        val = load_planner_data(source, config.val_split, kinds, extractor, cache, tokens, nodes)
+        houses = train_houses(source, config.train_houses)
+        train = load_planner_data(source, "train", kinds, extractor, cache, tokens, nodes, houses)
+        val_houses = houses if config.val_split in ("train", "val_seen") else None
+        val = load_planner_data(
+            source, config.val_split, kinds, extractor, cache, tokens, nodes, val_houses
+        )
         load_s = time.perf_counter() - load
 
     device = resolve_device(config.device)
@@ -476,6 +495,7 @@ def train_planner(
     return {
         "variant": pcfg.variant,
         "map_kind": config.map_kind,
+        "train_houses": len({s.episode.scene_id for s in train.samples}),
         "train_samples": len(train),
         "val_samples": len(val),
         **{f"skipped_train_{k}": v for k, v in train.skipped.items()},

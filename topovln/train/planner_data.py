@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 from collections import Counter
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -277,8 +277,10 @@ def load_planner_data(
     cache_dir: str | os.PathLike[str],
     max_tokens: int,
     max_path_nodes: int | None = None,
+    scenes: Collection[str] | None = None,
 ) -> PlannerData:
-    """The split's samples for `kinds`, with cached node features from `extractor`."""
+    """The split's samples for `kinds` (only those in ``scenes`` where given), with cached node
+    features from `extractor`."""
     missing = sorted(set(kinds) - set(source.kinds))
     if missing:
         raise ValueError(
@@ -286,8 +288,11 @@ def load_planner_data(
             f"{list(source.kinds)})"
         )
     episodes = source.episodes(split)
+    if scenes is not None:
+        episodes = [ep for ep in episodes if ep.scene_id in scenes]
     if not episodes:
-        raise ValueError(f"{source.root}: split {split!r} has no episodes")
+        where = "" if scenes is None else f" in scenes {sorted(scenes)}"
+        raise ValueError(f"{source.root}: split {split!r} has no episodes{where}")
     samples, skipped = episode_samples(episodes, kinds, max_tokens, max_path_nodes)
     maps, grids = {}, {}
     for scene in sorted({s.episode.scene_id for s in samples}):
