@@ -273,8 +273,9 @@ def test_clearance_sees_a_wall_ahead_and_never_the_floor():
     c_low = ClearanceController()
     assert not c_low.blocked(room_depth(None)).any()  # floor alone: every way is free
     blocked = c_low.blocked(room_depth(0.35))[0]
-    assert blocked[0] and blocked[1] and blocked[23]  # into the wall and 15 degrees either side
-    assert not blocked[6:19].any()  # along it (90 degrees: 0.35 m > the body radius) and away
+    assert blocked.nonzero().flatten().tolist() == [0, 1, 2, 3, 4, 20, 21, 22, 23]  # the swept
+    # body of a 0.3 m step meets the wall up to 60 degrees off; along it (0.35 m > the body
+    # radius) and away is free
     assert not c_low.blocked(room_depth(0.6))[0].any()  # beyond clearance + body radius
 
 
@@ -282,9 +283,11 @@ def test_clearance_sees_a_wall_ahead_and_never_the_floor():
     ("peaks", "wall_x", "expected"),
     [
         ({0: 3.0, 6: 1.0}, None, Action.FORWARD),  # nothing in the way: the paper's rule
-        ({0: 3.0, 6: 1.0}, 0.35, Action.TURN_LEFT),  # blocked: towards the best free sector (6)
-        ({0: 3.0, 18: 1.0}, 0.35, Action.TURN_RIGHT),
-        ({6: 3.0, 0: 2.0}, 0.35, Action.TURN_LEFT),  # the best sector free: unchanged
+        # The wall blocks sectors 20-4: the nearest free ones are 5 and 19.
+        ({0: 3.0, 5: 1.0}, 0.35, Action.TURN_LEFT),  # of the two, the larger phi'
+        ({0: 3.0, 19: 1.0}, 0.35, Action.TURN_RIGHT),
+        ({0: 3.0, 10: 2.0, 19: 0.5}, 0.35, Action.TURN_RIGHT),  # nearest, not the most likely
+        ({6: 3.0, 0: 2.0}, 0.35, Action.TURN_LEFT),  # argmax free: unchanged
     ],
 )
 def test_clearance_controller_turns_to_the_best_free_sector(peaks, wall_x, expected):

@@ -370,7 +370,7 @@ def test_clearance_c_low_reads_the_depth_and_steers_round_what_it_sees():
     td = step_td(k=[1, 1], length=[3, 3])
     td[OBS_DEPTH][1, 1, 0] = 0.3  # env 1: something 0.28 m away (below the horizon) at yaw 0
     out = run(policy, td)
-    # env 1: sectors 0-2 and 22-23 are blocked, so it turns to the first best free one (3)
+    # env 1: sectors 22-2 are blocked; 3 and 21 are the nearest free ones, phi' level: 3
     assert out[ACTION].tolist() == [Action.FORWARD, Action.TURN_LEFT]
     assert out[CTRL_PHI_PREV].squeeze(-1).tolist() == [0, 0]  # the bias still follows phi'
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, ClassVar
 import torch
 from torch import nn
 
-from topovln.modules.controller.sectors import sector_offset, yaw_to_sector
+from topovln.modules.controller.sectors import sector_distance, sector_offset, yaw_to_sector
 from topovln.sim.kinematics import Action
 from topovln.world.geometry import N_SECTORS, SECTOR_RAD
 
@@ -70,14 +70,16 @@ class FacingController(LowLevelController):
 
 
 class ClearanceController(LowLevelController):
-    """The paper's rule over the sectors its depth shows free: it does not walk into a wall.
+    """The paper's rule, steering round what its depth shows in the way: no walking into walls.
 
     The paper's C_low walks towards argmax(phi') whatever lies there, and leaves room for "more
-    sophisticated robot-specific controllers" (appendix, C_low). This one keeps the rule and picks
-    the target among the sectors whose straight path is free: argmax of phi' over them (all
-    blocked: argmax(phi') as before). Free is judged from the current depth panorama alone (no
-    memory): every pixel at or below the horizon becomes a point of the floor plan, at horizontal
-    range depth * cos(elevation) in its column's world direction; sector s is blocked when a point
+    sophisticated robot-specific controllers" (appendix, C_low). This one keeps the rule where
+    argmax(phi')'s straight path is free; where it is not, it heads for the free sector nearest
+    to it (as the vector field histogram of Borenstein and Koren, 1991, picks the free direction
+    nearest the target), the side with the larger phi' where two are as near; all blocked:
+    argmax(phi') as before. Free is judged from the current depth panorama alone (no memory):
+    every pixel at or below the horizon becomes a point of the floor plan, at horizontal range
+    depth * cos(elevation) in its column's world direction; sector s is blocked when a point
     lies ahead of the agent along s's centre direction, within ``clearance + body_radius``, and
     nearer than ``body_radius`` to that line (the swept body of a ``clearance`` metre step).
 
@@ -152,9 +154,12 @@ class ClearanceController(LowLevelController):
                 f"ClearanceController: depth {tuple(depth.shape)} does not match phi_biased "
                 f"{tuple(phi_biased.shape)} (one panorama per env)"
             )
-        # phi' is a distribution (>= 0), so -1 on blocked sectors ranks them below every free one.
-        free_target = phi_biased.masked_fill(blocked, -1.0).argmax(-1)
-        target = torch.where(blocked.all(-1), phi_biased.argmax(-1), free_target)
+        wanted = phi_biased.argmax(-1, keepdim=True)
+        sectors = torch.arange(N_SECTORS, device=phi_biased.device)
+        # Nearest first; phi' (a distribution, in [0, 1]) only orders sectors equally near.
+        score = phi_biased - sector_distance(sectors, wanted).to(phi_biased.dtype)
+        free_target = score.masked_fill(blocked, -math.inf).argmax(-1)
+        target = torch.where(blocked.all(-1), wanted.squeeze(-1), free_target)
         return face_and_walk(target, heading)
 
 
