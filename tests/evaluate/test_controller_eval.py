@@ -168,6 +168,21 @@ def test_evaluation_writes_results_for_every_setting_map_and_split(
     }
     for r in rows:
         assert r["shortest_path"] == by_cell[r["map"], r["split"]] > 0
+    # episode_results.json: every episode once, pairable across settings, summing to the rows.
+    episodes = json.loads((tmp_path / "run" / "episode_results.json").read_text())
+    assert len(episodes) == sum(r["episodes"] for r in rows)
+    cells = {(e["setting"], e["map"], e["split"]): e for e in episodes}
+    for r in rows:
+        e = cells[r["setting"], r["map"], r["split"]]
+        assert (e["success"], e["steps"], e["stopped"]) == (r["success"], r["steps"], r["stopped"])
+    tasks = {
+        (e["split"], e["scene"], e["map"], e["episode"]): e["shortest_path"]
+        for e in episodes
+        if e["setting"] == "unbiased"
+    }
+    assert len(tasks) == 6 and all(e["episode"] == 0 for e in episodes)
+    for e in episodes:  # the same task in both settings: the same shortest path
+        assert tasks[e["split"], e["scene"], e["map"], e["episode"]] == e["shortest_path"]
     assert "| AG |" in (tmp_path / "run" / "table.md").read_text()
     pictures = sorted((tmp_path / "run" / "episodes").glob("*.png"))
     assert len(pictures) == 2 * 3 * 2

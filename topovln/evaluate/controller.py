@@ -14,9 +14,12 @@ diagnostics ``oscillations``, ``reversals``, ``premature_advances``, ``collision
 nodes reached / nodes after the start); ``stopped``, the share of episodes ended by STOP (the
 rest ran into the step limit), and where the failures end: ``failures_stopped`` (the share of
 failed episodes ended by STOP) and ``failures_distance_to_goal`` (their mean distance to the
-final node), null without failures), ``table.md`` (Table 2's layout: success in percent,
-seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and panoramas with the
-chosen direction). With ``sector_samples``, ``sectors.json`` scores C_high alone on fresh expert
+final node), null without failures), ``episode_results.json`` (one row per episode:
+``setting``, ``split``, ``scene``, ``map``, ``episode``, ``stopped``, ``plan_length`` and its
+metrics; the same (scene, map, episode) in two settings or runs with one seed is the same
+task, so they compare pair by pair), ``table.md`` (Table 2's layout: success in percent,
+seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and panoramas with
+the chosen direction). With ``sector_samples``, ``sectors.json`` scores C_high alone on fresh expert
 samples of each split (sector accuracy, within one sector, distance error).
 
 Example:
@@ -28,6 +31,7 @@ Example:
 from __future__ import annotations
 
 import json
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -173,6 +177,7 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
     ctrl_cfg = with_env_geometry(ctrl_cfg, config.env.nav, config.low_level)
     device = resolve_device(config.device)
     rows: list[dict[str, Any]] = []
+    episodes: list[dict[str, Any]] = []
     sectors: list[dict[str, Any]] = []
     for split, scenes in zip(SPLITS, (config.seen_scenes, config.unseen_scenes), strict=True):
         if not scenes:
@@ -190,10 +195,13 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
                     env, policy.to(device), config.episodes, config.pictures, device
                 )
                 rows += summarize(results, setting_name(sigma2), split)
+                episodes += episode_rows(results, setting_name(sigma2), split)
                 _pictures(results, scenes[0], setting_name(sigma2), split, config, out_dir)
         finally:
             env.close()
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
+    if episodes:
+        atomic_write_text(out_dir / "episode_results.json", json.dumps(episodes, indent=0) + "\n")
     table = results_table(rows) if rows else ""
     if sectors:
         atomic_write_text(out_dir / "sectors.json", json.dumps(sectors, indent=1) + "\n")
@@ -313,6 +321,29 @@ def summarize(results: list[EpisodeResult], setting: str, split: str) -> list[di
             float(np.mean([r.metrics["distance_to_goal"] for r in failures])) if failures else None
         )
         rows.append(row)
+    return rows
+
+
+def episode_rows(results: list[EpisodeResult], setting: str, split: str) -> list[dict[str, Any]]:
+    """The lines of episode_results.json: which task, how it ended, its metrics. ``episode``
+    counts each (house, task) env's episodes of this setting from 0: every setting reseeds the
+    envs, so (scene, map, episode) is the same task in every setting and run with this seed."""
+    seen: Counter[int] = Counter()
+    rows = []
+    for r in results:
+        rows.append(
+            {
+                "setting": setting,
+                "split": split,
+                "scene": r.scene,
+                "map": TASKS[r.kind],
+                "episode": seen[r.env],
+                "stopped": r.stopped,
+                "plan_length": r.plan_length,
+                **{name: float(value) for name, value in r.metrics.items()},
+            }
+        )
+        seen[r.env] += 1
     return rows
 
 
