@@ -37,6 +37,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scene": ("topovln.commands.scene:add", "scenes as mesh files: export | info"),
     "data": ("topovln.commands.data:add", "VLN-CE episode datasets: build | stats | show"),
     "navigate": ("topovln.commands.navigate:add", "run and picture one episode of a VLN agent"),
+    "compare": (
+        "topovln.commands.compare:add",
+        "two controller_eval runs of the same tasks, episode by episode (JSON)",
+    ),
     "launch": (
         "topovln.commands.launch:add",
         "a recipe as a Slurm (or local) submitit job, requeued and resumed on preemption",

@@ -330,3 +330,43 @@ def test_unknown_oracle_is_an_error():
 def test_unknown_low_level_is_an_error():
     with pytest.raises(ValueError, match="low_level='pid': expected one of"):
         ControllerEvalConfig(low_level="pid")
+
+
+def write_episodes(run: Path, successes: list[bool]) -> Path:
+    run.mkdir(parents=True)
+    rows = [
+        {
+            "setting": "sigma2=3",
+            "map": "ag",
+            "split": "unseen",
+            "scene": 7,
+            "episode": i,
+            "success": float(s),
+        }
+        for i, s in enumerate(successes)
+    ]
+    (run / "episode_results.json").write_text(json.dumps(rows))
+    return run
+
+
+def test_compare_pairs_two_runs_episode_by_episode(tmp_path, capsys):
+    from topovln.cli import main
+    from topovln.evaluate.controller import compare_runs
+    from topovln.evaluate.metrics import paired_sign_test
+
+    a = write_episodes(tmp_path / "a", [True, False, False, True, False])
+    b = write_episodes(tmp_path / "b", [True, True, True, False, True])
+    (row,) = compare_runs(a, b)
+    assert (row["episodes"], row["only_a"], row["only_b"]) == (5, 1, 3)
+    assert (row["success_a"], row["success_b"]) == (0.4, 0.8)
+    assert row["p_value"] == pytest.approx(0.625)  # 2 * P(X <= 1), X ~ Binomial(4, 1/2)
+    assert paired_sign_test(3, 16) == pytest.approx(2 * (1 + 19 + 171 + 969) / 2**19)
+    assert paired_sign_test(0, 0) == 1.0
+    assert main(["compare", str(a), str(b)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["total"] == {"episodes": 5, "only_a": 1, "only_b": 3, "p_value": row["p_value"]}
+    short = write_episodes(tmp_path / "c", [True, False])
+    with pytest.raises(ValueError, match="hold different episodes .3 only in the first"):
+        compare_runs(a, short)
+    with pytest.raises(FileNotFoundError, match="episode_results.json: no such file"):
+        compare_runs(a, tmp_path)

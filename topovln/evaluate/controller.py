@@ -46,7 +46,7 @@ from topovln import keys
 from topovln.devices import check_device, resolve_device
 from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
 from topovln.errors import require_at_least
-from topovln.evaluate.metrics import spl, wilson_interval
+from topovln.evaluate.metrics import paired_sign_test, spl, wilson_interval
 from topovln.io import atomic_write_text
 from topovln.modules.controller import (
     LOW_LEVEL_CONTROLLERS,
@@ -345,6 +345,49 @@ def episode_rows(results: list[EpisodeResult], setting: str, split: str) -> list
         )
         seen[r.env] += 1
     return rows
+
+
+def compare_runs(run_a: Path, run_b: Path) -> list[dict[str, Any]]:
+    """Two controller_eval runs over the same tasks, episode by episode: per (setting, map,
+    split), each run's success and how many episodes only A / only B succeeded on, with the exact
+    McNemar p-value (`paired_sign_test`). The runs must hold the same episodes (same recipe
+    tasks and seed)."""
+    runs = []
+    for run in (Path(run_a), Path(run_b)):
+        path = run / "episode_results.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{path}: no such file (a controller_eval run writes it)")
+        runs.append({_task(e): bool(e["success"]) for e in json.loads(path.read_text())})
+    a, b = runs
+    if a.keys() != b.keys():
+        raise ValueError(
+            f"{run_a} and {run_b} hold different episodes ({len(a.keys() - b.keys())} only in "
+            f"the first, {len(b.keys() - a.keys())} only in the second): compare runs of the "
+            "same tasks and seed"
+        )
+    rows = []
+    for cell in dict.fromkeys(k[:3] for k in a):
+        tasks = [k for k in a if k[:3] == cell]
+        only_a = sum(a[k] and not b[k] for k in tasks)
+        only_b = sum(b[k] and not a[k] for k in tasks)
+        rows.append(
+            {
+                "setting": cell[0],
+                "map": cell[1],
+                "split": cell[2],
+                "episodes": len(tasks),
+                "success_a": sum(a[k] for k in tasks) / len(tasks),
+                "success_b": sum(b[k] for k in tasks) / len(tasks),
+                "only_a": only_a,
+                "only_b": only_b,
+                "p_value": paired_sign_test(only_a, only_b),
+            }
+        )
+    return rows
+
+
+def _task(row: dict[str, Any]) -> tuple:
+    return row["setting"], row["map"], row["split"], row["scene"], row["episode"]
 
 
 def results_table(rows: list[dict[str, Any]]) -> str:

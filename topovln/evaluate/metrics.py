@@ -112,6 +112,17 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     return float(ci.low), float(ci.high)
 
 
+def paired_sign_test(only_a: int, only_b: int) -> float:
+    """Two-sided exact McNemar test of two methods on the same episodes: ``only_a`` episodes
+    succeed with A alone, ``only_b`` with B alone; the p-value of "equally good" (1.0 when no
+    episode tells them apart)."""
+    if only_a < 0 or only_b < 0:
+        raise ValueError(f"paired_sign_test: counts {only_a}, {only_b} must be >= 0")
+    if not only_a + only_b:
+        return 1.0
+    return float(stats.binomtest(int(only_a), int(only_a + only_b)).pvalue)
+
+
 def bootstrap_interval(
     values: np.ndarray | Sequence[float],
     rng: np.random.Generator,
