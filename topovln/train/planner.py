@@ -197,7 +197,7 @@ class PlannerTrainConfig:
 Log = Callable[[Mapping[str, float], int], None]  # (metrics, step), e.g. Run.log_scalars
 
 
-def train_houses(source: DatasetMaps, n: int) -> set[str] | None:
+def first_train_houses(source: DatasetMaps, n: int) -> set[str] | None:
     """Scene ids of the first ``n`` train houses (scene-id order); None for 0 (every one)."""
     if not n:
         return None
@@ -371,7 +371,7 @@ def train_planner(
         kinds = map_kinds(config.map_kind)
         load = time.perf_counter()
         cache, tokens, nodes = config.features.cache_dir, pcfg.max_instr_len, pcfg.n_traj_positions
-        houses = train_houses(source, config.train_houses)
+        houses = first_train_houses(source, config.train_houses)
         train = load_planner_data(source, "train", kinds, extractor, cache, tokens, nodes, houses)
         val_houses = houses if config.val_split in ("train", "val_seen") else None
         val = load_planner_data(
