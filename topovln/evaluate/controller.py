@@ -48,11 +48,7 @@ from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
 from topovln.errors import require_at_least
 from topovln.evaluate.metrics import paired_sign_test, spl, wilson_interval
 from topovln.io import atomic_write_text
-from topovln.modules.controller import (
-    LOW_LEVEL_CONTROLLERS,
-    ControllerConfig,
-    HighLevelController,
-)
+from topovln.modules.controller import ControllerConfig, HighLevelController, check_low_level
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.policies import build_controller_policy, with_env_geometry
 from topovln.train.collection import ExpertLocalisation, task_envs
@@ -148,11 +144,7 @@ class ControllerEvalConfig:
             raise ValueError(
                 f"ControllerEvalConfig.oracle={self.oracle!r}: expected one of {ORACLES}"
             )
-        if self.low_level is not None and self.low_level not in LOW_LEVEL_CONTROLLERS:
-            raise ValueError(
-                f"ControllerEvalConfig.low_level={self.low_level!r}: expected one of "
-                f"{sorted(LOW_LEVEL_CONTROLLERS)} or null"
-            )
+        check_low_level("ControllerEvalConfig.low_level", self.low_level, allow_none=True)
         if self.localisation_threshold is not None and not self.localisation_threshold > 0:
             raise ValueError(
                 f"ControllerEvalConfig.localisation_threshold={self.localisation_threshold}: "

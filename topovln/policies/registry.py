@@ -33,7 +33,7 @@ from torchrl.envs.transforms import Transform
 
 from topovln import keys
 from topovln.envs.vln import ACTION_EXPERT
-from topovln.modules.controller import LOW_LEVEL_CONTROLLERS
+from topovln.modules.controller import check_low_level
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.modules.e2e import E2E_VARIANTS, load_e2e
 from topovln.modules.features import FeatureConfig
@@ -81,11 +81,7 @@ class ControllerSpec:
     def __post_init__(self) -> None:
         if self.sigma2 is not None and not self.sigma2 > 0:
             raise ValueError(f"ControllerSpec.sigma2={self.sigma2!r}: must be > 0 or null")
-        if self.low_level is not None and self.low_level not in LOW_LEVEL_CONTROLLERS:
-            raise ValueError(
-                f"ControllerSpec.low_level={self.low_level!r}: expected one of "
-                f"{sorted(LOW_LEVEL_CONTROLLERS)} or null"
-            )
+        check_low_level("ControllerSpec.low_level", self.low_level, allow_none=True)
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ import numpy as np
 import sapien
 
 from topovln.sim.scene import HouseScene
-from topovln.world.geometry import N_SECTORS
+from topovln.world.geometry import N_SECTORS, column_yaw, row_elevation
 
 _MM = 1e-3
 _MAX_FAR = 100.0
@@ -140,8 +140,7 @@ def camera_layout(config: PanoramaConfig) -> CameraLayout:
     w = 2 * math.ceil(fx * math.tan(half_sector) + _SEAM_MARGIN_PX)
     h = 2 * math.ceil(fy * math.tan(vfov / 2) / math.cos(half_sector) + _SEAM_MARGIN_PX)
 
-    yaw = -np.arange(big_w) * (2 * math.pi / big_w)  # column centres (geometry.column_yaw)
-    elev = vfov / 2 - (np.arange(big_h) + 0.5) * (vfov / big_h)
+    yaw, elev = column_yaw(big_w), row_elevation(big_h, vfov)
     k = np.floor(yaw / (2 * half_sector) + 0.5).astype(np.int64)  # nearest camera
     delta = yaw - k * 2 * half_sector  # in [-half_sector, half_sector)
     cam = k % n

@@ -58,6 +58,12 @@ def column_yaw(width: int) -> np.ndarray:
     return -np.arange(width) * (2 * np.pi / width)
 
 
+def row_elevation(height: int, vertical_fov: float) -> np.ndarray:
+    """Elevation (radians) of the centre of each panorama row: ``+vertical_fov / 2`` at the top
+    edge to ``-vertical_fov / 2`` at the bottom edge (``vertical_fov`` in radians)."""
+    return vertical_fov / 2 - (np.arange(height) + 0.5) * (vertical_fov / height)
+
+
 def columns_per_sector(width: int) -> int:
     if width % N_SECTORS:
         raise ValueError(f"panorama width {width} is not divisible by {N_SECTORS}")

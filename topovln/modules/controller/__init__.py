@@ -12,6 +12,7 @@ from topovln.modules.controller.low_level import (
     FacingController,
     LowLevelController,
     build_low_level,
+    check_low_level,
 )
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "RotationEnsemble",
     "StubbornnessBias",
     "build_low_level",
+    "check_low_level",
     "panorama_input",
     "rotate_panoramas",
     "rotate_sample",

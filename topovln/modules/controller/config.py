@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from topovln.modules.controller.low_level import LOW_LEVEL_CONTROLLERS
+from topovln.modules.controller.low_level import LOW_LEVEL_CONTROLLERS, check_low_level
 from topovln.presets import preset_with_overrides
 from topovln.world.geometry import N_SECTORS
 
@@ -135,13 +135,8 @@ class ControllerConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise ValueError(f"ControllerConfig.{name}={value!r}: must be a number >= 0")
-        if self.low_level not in LOW_LEVEL_CONTROLLERS:
-            raise ValueError(
-                f"ControllerConfig.low_level={self.low_level!r}: expected one of "
-                f"{sorted(LOW_LEVEL_CONTROLLERS)}"
-            )
-        if self.low_level in LOW_LEVEL_CONTROLLERS:  # its own checks (geometry), named
-            LOW_LEVEL_CONTROLLERS[self.low_level].from_config(self)
+        check_low_level("ControllerConfig.low_level", self.low_level)
+        LOW_LEVEL_CONTROLLERS[self.low_level].from_config(self)  # its own checks (geometry)
         if not isinstance(self.augment_rotation, bool):
             raise ValueError(
                 f"ControllerConfig.augment_rotation={self.augment_rotation!r}: "

@@ -16,12 +16,13 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, ClassVar
 
+import numpy as np
 import torch
 from torch import nn
 
 from topovln.modules.controller.sectors import sector_distance, sector_offset, yaw_to_sector
 from topovln.sim.kinematics import Action
-from topovln.world.geometry import N_SECTORS, SECTOR_RAD
+from topovln.world.geometry import N_SECTORS, SECTOR_RAD, column_yaw, row_elevation
 
 if TYPE_CHECKING:
     from topovln.modules.controller.config import ControllerConfig
@@ -115,8 +116,11 @@ class ClearanceController(LowLevelController):
         self.body_radius = body_radius
         self.reach = reach
         yaw = torch.arange(N_SECTORS) * SECTOR_RAD
-        directions = torch.stack([yaw.cos(), yaw.sin()], -1)  # sector centres, [24, 2]
-        self.register_buffer("directions", directions, persistent=False)
+        # Each sector's centre direction and its left normal, [2, 24]: a point's coordinates
+        # along and across the step are its products with them.
+        self.register_buffer("along_axes", torch.stack([yaw.cos(), yaw.sin()]), persistent=False)
+        self.register_buffer("across_axes", torch.stack([-yaw.sin(), yaw.cos()]), persistent=False)
+        self._rays: dict[tuple[int, int, torch.device], tuple[int, torch.Tensor]] = {}
 
     @classmethod
     def from_config(cls, config: ControllerConfig) -> ClearanceController:
@@ -130,19 +134,27 @@ class ClearanceController(LowLevelController):
             raise ValueError(
                 f"ClearanceController: expected depth [..., H, W, 1], got {tuple(depth.shape)}"
             )
-        h, w = depth.shape[-3:-1]
-        rows = torch.arange(h, device=depth.device, dtype=torch.float32)
-        elevation = self.vertical_fov / 2 - (rows + 0.5) * self.vertical_fov / h
-        # Rows above the horizon add only the ceiling: walls show at and below it as well.
-        first = int((elevation <= 0).nonzero()[0])
-        r = depth[..., first:, :, 0].float() * elevation[first:].cos().unsqueeze(-1)  # [..., h', W]
-        yaw = -torch.arange(w, device=depth.device, dtype=torch.float32) * (2 * math.pi / w)
-        points = torch.stack([r * yaw.cos(), r * yaw.sin()], -1).flatten(-3, -2)  # [..., P, 2]
-        u = self.directions.to(points.dtype)
-        along = points @ u.T  # [..., P, 24]
-        across = points @ torch.stack([-u[:, 1], u[:, 0]], -1).T
+        first, rays = self._floor_rays(*depth.shape[-3:-1], depth.device)
+        # Horizontal range of each pixel from the horizon down, times its column's direction.
+        points = (depth[..., first:, :, :].float() * rays).flatten(-3, -2)  # [..., P, 2]
+        along, across = points @ self.along_axes, points @ self.across_axes  # [..., P, 24]
         hit = (along > 0) & (along < self.reach) & (across.abs() < self.body_radius)
         return hit.any(-2)
+
+    def _floor_rays(self, h: int, w: int, device: torch.device) -> tuple[int, torch.Tensor]:
+        """For an h x w panorama: the first row at or below the horizon (rows above it add only
+        the ceiling: walls show lower down as well) and, from it on, cos(elevation) times each
+        column's world direction, [h', w, 2]; computed once per size."""
+        key = (h, w, device)
+        if key not in self._rays:
+            elevation = row_elevation(h, self.vertical_fov)
+            first = int(np.flatnonzero(elevation <= 0)[0])
+            yaw = column_yaw(w)
+            rays = np.cos(elevation[first:])[:, None, None] * np.stack(
+                [np.cos(yaw), np.sin(yaw)], -1
+            )
+            self._rays[key] = first, torch.from_numpy(rays).float().to(device)
+        return self._rays[key]
 
     def forward(
         self, phi_biased: torch.Tensor, heading: torch.Tensor, depth: torch.Tensor
@@ -169,12 +181,16 @@ LOW_LEVEL_CONTROLLERS: dict[str, type[LowLevelController]] = {
 }
 
 
+def check_low_level(field: str, name: str | None, allow_none: bool = False) -> None:
+    """Raise a ValueError naming ``field`` unless ``name`` is a registered C_low (or None, where
+    ``allow_none``: a recipe override that keeps the checkpoint's)."""
+    if name in LOW_LEVEL_CONTROLLERS or (allow_none and name is None):
+        return
+    null = " or null" if allow_none else ""
+    raise ValueError(f"{field}={name!r}: expected one of {sorted(LOW_LEVEL_CONTROLLERS)}{null}")
+
+
 def build_low_level(config: ControllerConfig) -> LowLevelController:
-    """The registered C_low ``config.low_level`` (keys of `LOW_LEVEL_CONTROLLERS`)."""
-    name = config.low_level
-    if name not in LOW_LEVEL_CONTROLLERS:
-        raise ValueError(
-            f"build_low_level: unknown low-level controller {name!r}; "
-            f"expected one of {sorted(LOW_LEVEL_CONTROLLERS)}"
-        )
-    return LOW_LEVEL_CONTROLLERS[name].from_config(config)
+    """The registered C_low ``config.low_level`` (keys of `LOW_LEVEL_CONTROLLERS`; the config
+    has checked the name)."""
+    return LOW_LEVEL_CONTROLLERS[config.low_level].from_config(config)
