@@ -124,6 +124,16 @@ def test_more_train_houses_than_collector_envs_is_an_error():
     assert len(paper.train_scenes) <= paper.workers * paper.envs_per_worker
 
 
+def test_a_controller_rig_other_than_the_envs_is_an_error():
+    base = DaggerConfig.preset("cpu")
+    taller = replace(base.controller, camera_height=base.controller.camera_height + 0.5)
+    with pytest.raises(ValueError, match=r"controller.camera_height=1.75 differs from env.nav.sim"):
+        replace(base, controller=taller)
+    wider = replace(base.controller, body_radius=0.3)
+    with pytest.raises(ValueError, match=r"body_radius=0.3 differs from env.nav.agent_radius"):
+        replace(base, controller=wider)
+
+
 @pytest.mark.parametrize("schedule", ["constant", "linear"])
 def test_each_training_phase_runs_at_the_scheduled_learning_rate(tmp_path, schedule):
     learner = torch.nn.Linear(2, 1)

@@ -93,6 +93,18 @@ class DaggerConfig(DaggerSchedule):
                 f"DaggerConfig: controller.depth_scale={ctrl.depth_scale} differs from "
                 f"env.depth_scale={self.env.depth_scale}"
             )
+        # The clearance C_low reads depth with the controller's rig, so it must be the env's.
+        rig = {
+            "camera_height": ("env.nav.sim.pano.camera_height", pano.camera_height),
+            "vertical_fov_deg": ("env.nav.sim.pano.vertical_fov_deg", pano.vertical_fov_deg),
+            "body_radius": ("env.nav.agent_radius", self.env.nav.agent_radius),
+        }
+        for name, (env_name, value) in rig.items():
+            if getattr(ctrl, name) != value:
+                raise ValueError(
+                    f"DaggerConfig: controller.{name}={getattr(ctrl, name)} differs from "
+                    f"{env_name}={value} (set both)"
+                )
         if not self.train_scenes or not self.eval_scenes:
             raise ValueError("DaggerConfig: train_scenes and eval_scenes must not be empty")
         envs = max(self.workers, 1) * self.envs_per_worker
