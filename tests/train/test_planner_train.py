@@ -238,3 +238,28 @@ def test_train_houses_keeps_the_first_houses_for_training_and_val_seen(train_con
     assert summary["train_houses"] == 1
     with pytest.raises(ValueError, match="train_houses=3: .* has 2 train houses"):
         train_planner(replace(cfg, train_houses=3), source, tmp_path / "bad", seed=0)
+
+
+def test_encoder_dataset_names_the_dataset_the_node_encoder_belongs_to(
+    dataset, train_config, tmp_path, monkeypatch
+):
+    import topovln.train.planner as planner_train
+
+    other = tmp_path / "other"
+    write_synthetic_dataset(other / "data", other / "maps", synthetic_config(), seed=1)
+    given = []
+    real = planner_train.node_extractor
+
+    def recording(config, source, seed, log):
+        given.append(str(source.root))
+        return real(config, source, seed, log)
+
+    monkeypatch.setattr(planner_train, "node_extractor", recording)
+    cfg = train_config(dataset, epochs=1, map_kind="ag")
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    summary = train_planner(cfg, source, tmp_path / "own", seed=0)
+    assert given == [cfg.dataset] and summary["encoder_dataset"] == cfg.dataset
+    cfg = replace(cfg, encoder_dataset=str(other / "data"))
+    summary = train_planner(cfg, source, tmp_path / "theirs", seed=0)
+    assert given[1] == str(other / "data") == summary["encoder_dataset"]
+    assert summary["train_samples"] > 0  # trained on `dataset`'s episodes all the same

@@ -66,6 +66,7 @@ from topovln.modules.planner.checkpoint import (
     stop_aware,
 )
 from topovln.modules.planner.loss import Means
+from topovln.train.dataset import open_dataset
 from topovln.train.planner_data import (
     MAP_KIND_CHOICES,
     PlannerData,
@@ -96,6 +97,10 @@ class PlannerTrainConfig:
     planner: PlannerConfig = field(default_factory=lambda: PlannerConfig.preset("paper"))
     # Node features; the "pretrained" encoder is pretrained first when its file is missing.
     features: FeatureConfig = field(default_factory=lambda: FeatureConfig.preset("paper"))
+    # Dataset folder whose train houses the pretrained encoder is (or is first) pretrained on,
+    # where not `dataset`: say data/topovln-r2r's encoder for a planner trained on the 183-house
+    # benchmark, so that only the planner's training houses change. None: `dataset`.
+    encoder_dataset: str | None = None
     # Train on the episodes of the first this many train houses only (in scene-id order), and
     # validate on val_seen's episodes in them; 0: every train house. For data-scaling runs.
     train_houses: int = 0
@@ -365,7 +370,12 @@ def train_planner(
         )
     log = log or (lambda values, step: None)
     with distributed.main_first():  # rank 0 pretrains and caches features, the others read
-        extractor, pretrained = node_extractor(config.features, source, seed, log)
+        encoder_source = (
+            source
+            if config.encoder_dataset in (None, str(source.root))
+            else open_dataset(config.encoder_dataset, config.maps_cache)
+        )
+        extractor, pretrained = node_extractor(config.features, encoder_source, seed, log)
         vocab = load_vocab(config.dataset)
         pcfg = replace(config.planner, node_feat_dim=extractor.dim, vocab_size=len(vocab.words))
         kinds = map_kinds(config.map_kind)
@@ -496,6 +506,7 @@ def train_planner(
         "variant": pcfg.variant,
         "map_kind": config.map_kind,
         "train_houses": len({s.episode.scene_id for s in train.samples}),
+        "encoder_dataset": str(encoder_source.root),
         "train_samples": len(train),
         "val_samples": len(val),
         **{f"skipped_train_{k}": v for k, v in train.skipped.items()},
