@@ -1,8 +1,9 @@
 # The R2R-scale benchmark with three times the train houses and train paths (183 houses: 32.5k
-# train episodes), the same val_unseen and test houses and episodes (house seeds and random
-# streams are per split and house, so data/topovln-r2r's val_unseen episodes are these too):
+# train episodes), the same val_unseen and test houses and episodes as data/topovln-r2r (their
+# ids aside: house seeds and random streams are per split and house):
 # the data-scaling point of the README's Table 1 (planners trained for the same steps).
-# The 61 houses of data/topovln-r2r are the first 61 here; their maps come from cache/maps.
+# The 61 houses of data/topovln-r2r are the first 61 here (their maps come from cache/maps).
+# Train planners on it with data/topovln-r2r's node encoder (encoder_dataset=data/topovln-r2r).
 #   topovln run recipes/dataset_r2r_183.yaml
 job: dataset
 name: dataset_r2r_183

@@ -1,5 +1,7 @@
 """Dataset configuration: presets, disjoint house seeds per split, validation messages."""
 
+from dataclasses import replace
+
 import pytest
 
 from topovln.data.config import DatasetConfig
@@ -65,3 +67,18 @@ def test_recipe_and_presets():
     paper = load_recipe("recipes/dataset.yaml", ["preset=paper", "dataset.test_paths=5"])
     assert paper.config.dataset.train_houses == 61 and paper.config.dataset.test_paths == 5
     assert paper.config.dataset.sim.pano.width == 576
+
+
+def test_the_183_house_benchmark_shares_its_unseen_houses_with_the_r2r_scale_one():
+    base = load_recipe("recipes/dataset_r2r.yaml").config.dataset
+    more = load_recipe("recipes/dataset_r2r_183.yaml").config.dataset
+    assert more.houses("train") == 3 * base.houses("train")
+    assert more.house_seeds("train")[: base.houses("train")] == base.house_seeds("train")
+    # About the same paths per train house; the same unseen houses and paths (so the same
+    # episodes: random streams are per split and house).
+    pairs = zip(more.paths_per_house("train")[:61], base.paths_per_house("train"), strict=True)
+    assert all(abs(a - b) <= 1 for a, b in pairs)
+    for split in ("val_unseen", "test"):
+        assert more.house_seeds(split) == base.house_seeds(split)
+        assert more.paths_per_house(split) == base.paths_per_house(split)
+    assert replace(more, train_houses=61, train_paths=3606, val_seen_paths=260) == base
