@@ -5,6 +5,7 @@ from topovln.policies.controller import (
     SubgoalLocaliser,
     build_controller_policy,
     controller_state_primer,
+    env_rig,
     with_env_geometry,
 )
 from topovln.policies.dagger import DaggerMixing, dagger_policy
@@ -16,5 +17,6 @@ __all__ = [
     "build_controller_policy",
     "controller_state_primer",
     "dagger_policy",
+    "env_rig",
     "with_env_geometry",
 ]

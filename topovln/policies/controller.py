@@ -174,19 +174,24 @@ class PlanFinisher(nn.Module):
         return controller_state_primer()
 
 
+def env_rig(nav: NavEnvConfig) -> dict[str, tuple[str, float]]:
+    """The ControllerConfig fields of the camera rig and body radius (what the clearance C_low
+    reads its depth with), each with the field of the env ``nav`` it must equal and its value."""
+    pano = nav.sim.pano
+    return {
+        "camera_height": ("nav.sim.pano.camera_height", pano.camera_height),
+        "vertical_fov_deg": ("nav.sim.pano.vertical_fov_deg", pano.vertical_fov_deg),
+        "body_radius": ("nav.agent_radius", nav.agent_radius),
+    }
+
+
 def with_env_geometry(
     config: ControllerConfig, nav: NavEnvConfig, low_level: str | None = None
 ) -> ControllerConfig:
-    """``config`` with the camera rig and body radius of the env ``nav`` (what the clearance C_low
-    reads its depth with) and, where given, ``low_level`` as its C_low."""
-    pano = nav.sim.pano
-    return replace(
-        config,
-        low_level=low_level or config.low_level,
-        camera_height=pano.camera_height,
-        vertical_fov_deg=pano.vertical_fov_deg,
-        body_radius=nav.agent_radius,
-    )
+    """``config`` with the rig of the env ``nav`` (`env_rig`) and, where given, ``low_level`` as
+    its C_low."""
+    rig = {name: value for name, (_, value) in env_rig(nav).items()}
+    return replace(config, low_level=low_level or config.low_level, **rig)
 
 
 def build_controller_policy(

@@ -31,7 +31,7 @@ from topovln.envs import NavEnvConfig
 from topovln.envs.plan_follow import TASKS, PlanFollowConfig
 from topovln.errors import require_at_least
 from topovln.modules.controller import ControllerConfig, ControllerLoss, HighLevelController
-from topovln.policies import build_controller_policy
+from topovln.policies import build_controller_policy, env_rig
 from topovln.sim import PanoramaConfig, SimConfig
 from topovln.train.checkpoint import CONTROLLER, PANORAMAS, save_controller
 from topovln.train.collection import build_collection_policy, make_collector, task_envs
@@ -94,16 +94,11 @@ class DaggerConfig(DaggerSchedule):
                 f"env.depth_scale={self.env.depth_scale}"
             )
         # The clearance C_low reads depth with the controller's rig, so it must be the env's.
-        rig = {
-            "camera_height": ("env.nav.sim.pano.camera_height", pano.camera_height),
-            "vertical_fov_deg": ("env.nav.sim.pano.vertical_fov_deg", pano.vertical_fov_deg),
-            "body_radius": ("env.nav.agent_radius", self.env.nav.agent_radius),
-        }
-        for name, (env_name, value) in rig.items():
+        for name, (env_name, value) in env_rig(self.env.nav).items():
             if getattr(ctrl, name) != value:
                 raise ValueError(
                     f"DaggerConfig: controller.{name}={getattr(ctrl, name)} differs from "
-                    f"{env_name}={value} (set both)"
+                    f"env.{env_name}={value} (set both)"
                 )
         if not self.train_scenes or not self.eval_scenes:
             raise ValueError("DaggerConfig: train_scenes and eval_scenes must not be empty")

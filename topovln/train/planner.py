@@ -372,7 +372,7 @@ def train_planner(
     with distributed.main_first():  # rank 0 pretrains and caches features, the others read
         encoder_source = (
             source
-            if config.encoder_dataset in (None, str(source.root))
+            if config.encoder_dataset is None or Path(config.encoder_dataset) == Path(source.root)
             else open_dataset(config.encoder_dataset, config.maps_cache)
         )
         extractor, pretrained = node_extractor(config.features, encoder_source, seed, log)
