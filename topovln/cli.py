@@ -39,7 +39,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "navigate": ("topovln.commands.navigate:add", "run and picture one episode of a VLN agent"),
     "compare": (
         "topovln.commands.compare:add",
-        "two controller_eval runs of the same tasks, episode by episode (JSON)",
+        "two evaluations (or vln_eval agents) of the same episodes, paired (JSON)",
     ),
     "launch": (
         "topovln.commands.launch:add",

@@ -351,12 +351,13 @@ def write_episodes(run: Path, successes: list[bool]) -> Path:
 
 def test_compare_pairs_two_runs_episode_by_episode(tmp_path, capsys):
     from topovln.cli import main
-    from topovln.evaluate.controller import compare_runs
+    from topovln.evaluate.compare import compare_runs
     from topovln.evaluate.metrics import paired_sign_test
 
     a = write_episodes(tmp_path / "a", [True, False, False, True, False])
     b = write_episodes(tmp_path / "b", [True, True, True, False, True])
-    (row,) = compare_runs(a, b)
+    (row,) = compare_runs(a, b)["cells"]
+    assert (row["setting"], row["map"], row["split"]) == ("sigma2=3", "ag", "unseen")
     assert (row["episodes"], row["only_a"], row["only_b"]) == (5, 1, 3)
     assert (row["success_a"], row["success_b"]) == (0.4, 0.8)
     assert row["p_value"] == pytest.approx(0.625)  # 2 * P(X <= 1), X ~ Binomial(4, 1/2)
@@ -364,9 +365,12 @@ def test_compare_pairs_two_runs_episode_by_episode(tmp_path, capsys):
     assert paired_sign_test(0, 0) == 1.0
     assert main(["compare", str(a), str(b)]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["total"] == {"episodes": 5, "only_a": 1, "only_b": 3, "p_value": row["p_value"]}
+    assert out["total"] == {k: row[k] for k in out["total"]}
+    assert "agent_a" not in out
     short = write_episodes(tmp_path / "c", [True, False])
     with pytest.raises(ValueError, match="hold different episodes .3 only in the first"):
         compare_runs(a, short)
     with pytest.raises(FileNotFoundError, match="episode_results.json: no such file"):
         compare_runs(a, tmp_path)
+    with pytest.raises(ValueError, match="a controller_eval run has no agents"):
+        compare_runs(a, b, agent_a="CMTP + Learned")

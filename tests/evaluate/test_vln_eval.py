@@ -150,6 +150,41 @@ def stay(spec, context):
 '''
 
 
+def test_episode_results_pair_two_agents(evaluated, tmp_path, capsys):
+    """episode_results.json holds every agent's episodes with the metrics results.json averages,
+    and `topovln compare` pairs two agents of the run (and refuses to guess which)."""
+    rows = json.loads((evaluated / "results.json").read_text())
+    episodes = json.loads((evaluated / "episode_results.json").read_text())
+    for r in rows:
+        mine = [e for e in episodes if e["agent"] == r["agent"] and e["map"] == r["map"]]
+        assert len(mine) == r["episodes"] and {e["split"] for e in mine} == {r["split"]}
+        for name in ("sr", "spl", "ndtw", "ps"):
+            assert np.mean([e[name] for e in mine]) == pytest.approx(r[name])
+    oracle, learned = rows[0]["agent"], rows[1]["agent"]
+    argv = ["compare", str(evaluated), "--agent-a", oracle, "--agent-b", learned]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    (cell,) = out["cells"]
+    assert (out["agent_a"], out["agent_b"], cell["map"], cell["split"]) == (
+        oracle,
+        learned,
+        "ag",
+        "val_unseen",
+    )
+    assert (cell["success_a"], cell["success_b"]) == pytest.approx((rows[0]["sr"], rows[1]["sr"]))
+    assert cell["only_a"] - cell["only_b"] == round(
+        cell["episodes"] * (rows[0]["sr"] - rows[1]["sr"])
+    )
+    assert main(["compare", str(evaluated)]) == 2
+    assert "holds agents" in capsys.readouterr().err
+    assert main(["compare", str(evaluated), "--agent-a", "GNN + Expert"]) == 2
+    assert "no agent 'GNN + Expert'" in capsys.readouterr().err
+    row = {"setting": "unbiased", "map": "ag", "split": "unseen", "scene": 0, "episode": 0}
+    (tmp_path / "episode_results.json").write_text(json.dumps([row | {"success": 1.0}]))
+    assert main(["compare", str(tmp_path), str(evaluated), "--agent-b", oracle]) == 2
+    assert "different kinds of evaluation" in capsys.readouterr().err
+
+
 def test_a_new_planner_is_one_file_and_one_recipe_key(vln_setup, tmp_path):
     """The README's example component, registered from its file through `imports`."""
     plugin = tmp_path / "stay_planner.py"

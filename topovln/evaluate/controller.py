@@ -14,13 +14,14 @@ diagnostics ``oscillations``, ``reversals``, ``premature_advances``, ``collision
 nodes reached / nodes after the start); ``stopped``, the share of episodes ended by STOP (the
 rest ran into the step limit), and where the failures end: ``failures_stopped`` (the share of
 failed episodes ended by STOP) and ``failures_distance_to_goal`` (their mean distance to the
-final node), null without failures), ``episode_results.json`` (one row per episode:
-``setting``, ``split``, ``scene``, ``map``, ``episode``, ``stopped``, ``plan_length`` and its
-metrics; the same (scene, map, episode) in two settings or runs with one seed is the same
-task, so they compare pair by pair), ``table.md`` (Table 2's layout: success in percent,
-seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and panoramas with
-the chosen direction). With ``sector_samples``, ``sectors.json`` scores C_high alone on fresh expert
-samples of each split (sector accuracy, within one sector, distance error).
+final node), null without failures), ``episode_results.json`` (one row per episode: ``setting``,
+``split``, ``scene``, ``map``, ``episode``, ``stopped``, ``plan_length`` and its metrics; the
+same (scene, map, episode) in two settings or runs with one seed is the same task, so they
+compare pair by pair: :mod:`topovln.evaluate.compare`), ``table.md`` (Table 2's layout: success
+in percent, seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and
+panoramas with the chosen direction). With ``sector_samples``, ``sectors.json`` scores C_high
+alone on fresh expert samples of each split (sector accuracy, within one sector, distance
+error).
 
 Example:
     >>> cfg = ControllerEvalConfig(checkpoint="runs/controller_dagger-.../controller.pt")
@@ -46,7 +47,8 @@ from topovln import keys
 from topovln.devices import check_device, resolve_device
 from topovln.envs.plan_follow import EXPERT_K, TASKS, PlanFollowConfig
 from topovln.errors import require_at_least
-from topovln.evaluate.metrics import paired_sign_test, spl, wilson_interval
+from topovln.evaluate.compare import EPISODES_FILE
+from topovln.evaluate.metrics import spl, wilson_interval
 from topovln.io import atomic_write_text
 from topovln.modules.controller import ControllerConfig, HighLevelController, check_low_level
 from topovln.modules.controller.checkpoint import load_controller
@@ -193,7 +195,7 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
             env.close()
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
     if episodes:
-        atomic_write_text(out_dir / "episode_results.json", json.dumps(episodes, indent=0) + "\n")
+        atomic_write_text(out_dir / EPISODES_FILE, json.dumps(episodes, indent=0) + "\n")
     table = results_table(rows) if rows else ""
     if sectors:
         atomic_write_text(out_dir / "sectors.json", json.dumps(sectors, indent=1) + "\n")
@@ -337,49 +339,6 @@ def episode_rows(results: list[EpisodeResult], setting: str, split: str) -> list
         )
         seen[r.env] += 1
     return rows
-
-
-def compare_runs(run_a: Path, run_b: Path) -> list[dict[str, Any]]:
-    """Two controller_eval runs over the same tasks, episode by episode: per (setting, map,
-    split), each run's success and how many episodes only A / only B succeeded on, with the exact
-    McNemar p-value (`paired_sign_test`). The runs must hold the same episodes (same recipe
-    tasks and seed)."""
-    runs = []
-    for run in (Path(run_a), Path(run_b)):
-        path = run / "episode_results.json"
-        if not path.is_file():
-            raise FileNotFoundError(f"{path}: no such file (a controller_eval run writes it)")
-        runs.append({_task(e): bool(e["success"]) for e in json.loads(path.read_text())})
-    a, b = runs
-    if a.keys() != b.keys():
-        raise ValueError(
-            f"{run_a} and {run_b} hold different episodes ({len(a.keys() - b.keys())} only in "
-            f"the first, {len(b.keys() - a.keys())} only in the second): compare runs of the "
-            "same tasks and seed"
-        )
-    rows = []
-    for cell in dict.fromkeys(k[:3] for k in a):
-        tasks = [k for k in a if k[:3] == cell]
-        only_a = sum(a[k] and not b[k] for k in tasks)
-        only_b = sum(b[k] and not a[k] for k in tasks)
-        rows.append(
-            {
-                "setting": cell[0],
-                "map": cell[1],
-                "split": cell[2],
-                "episodes": len(tasks),
-                "success_a": sum(a[k] for k in tasks) / len(tasks),
-                "success_b": sum(b[k] for k in tasks) / len(tasks),
-                "only_a": only_a,
-                "only_b": only_b,
-                "p_value": paired_sign_test(only_a, only_b),
-            }
-        )
-    return rows
-
-
-def _task(row: dict[str, Any]) -> tuple:
-    return row["setting"], row["map"], row["split"], row["scene"], row["episode"]
 
 
 def results_table(rows: list[dict[str, Any]]) -> str:

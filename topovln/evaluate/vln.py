@@ -17,12 +17,15 @@ means percentile-bootstrap ones.
 The output folder receives ``results.json`` (one row per agent x map x split: ``planner``,
 ``controller``, ``agent``, ``map``, ``split``, ``episodes``, ``oracle``, ``ps``, ``cs``, ``sr``,
 ``os``, ``ne``, ``spl``, ``ndtw``, ``sdtw``, ``steps``, ``collisions``, ``path_length`` and
-``<metric>_ci``; rates are fractions), ``table.md`` (Table 3's layout; oracle rows marked as
-diagnostics), ``predictions/<agent>_<map>_<split>.json`` in VLN-CE's leaderboard format
-(``{episode_id: [{"position": [x, y, z], "heading": h, "stop": bool}, ...]}``, one entry per step
-from the start pose, positions in the episode files' y-up frame, heading the rotation about +y
-as in the episode files' quaternions, ``stop`` true only on the last entry of an episode ended
-by STOP) and ``images/`` / ``videos/`` of a few episodes per cell.
+``<metric>_ci``; rates are fractions), ``episode_results.json`` (one row per agent and episode:
+``agent``, ``map``, ``split``, ``episode_id``, ``scene``, ``stopped`` and its metrics; two runs
+or agents pair episode by episode with :mod:`topovln.evaluate.compare`), ``table.md`` (Table 3's
+layout; oracle rows marked as diagnostics), ``predictions/<agent>_<map>_<split>.json`` in
+VLN-CE's leaderboard format (``{episode_id: [{"position": [x, y, z], "heading": h, "stop":
+bool}, ...]}``, one entry per step from the start pose, positions in the episode files' y-up
+frame, heading the rotation about +y as in the episode files' quaternions, ``stop`` true only on
+the last entry of an episode ended by STOP) and ``images/`` / ``videos/`` of a few episodes per
+cell.
 
 Example:
     >>> config = VLNEvalConfig(agents=(AgentEntry(PlannerSpec("shortest_path"),
@@ -69,6 +72,7 @@ from topovln.envs.rollout import (
 )
 from topovln.envs.vln import VLNEnv, VLNEnvConfig, episodes_of_worker
 from topovln.errors import require_at_least
+from topovln.evaluate.compare import EPISODES_FILE
 from topovln.evaluate.metrics import (
     DTW_THRESHOLD,
     bootstrap_interval,
@@ -498,6 +502,7 @@ def evaluate_vln(
     vocab = load_vocab(config.dataset)
     rng = np.random.default_rng(seed)
     rows: list[dict[str, Any]] = []
+    per_episode: list[dict[str, Any]] = []
     runs_out: dict[tuple[str, str, str], list[EpisodeRun]] = {}
     for kind in config.kinds:
         context = AgentContext(kind, config.max_plan_nodes, len(vocab.words), vocab.digest)
@@ -541,6 +546,18 @@ def evaluate_vln(
                         ),
                     }
                 )
+                per_episode += [
+                    {
+                        "agent": agent.label,
+                        "map": kind,
+                        "split": split,
+                        "episode_id": r.episode_id,
+                        "scene": episodes[r.episode_id].scene_id,
+                        "stopped": r.stopped,
+                        **m,
+                    }
+                    for r, m in zip(agent_runs, metrics, strict=True)
+                ]
                 name = f"{slug(agent.label)}_{kind}_{split}"
                 entries = {str(r.episode_id): leaderboard_entries(r) for r in agent_runs}
                 atomic_write_text(
@@ -549,6 +566,7 @@ def evaluate_vln(
                 media = (source, kind, split, agent, agent_runs, episodes, config, index)
                 _media(*media, log_image, log_video)
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
+    atomic_write_text(out_dir / EPISODES_FILE, json.dumps(per_episode, indent=0) + "\n")
     atomic_write_text(out_dir / "table.md", results_table(rows, config.splits))
     return VLNEvalResult(rows, runs_out)
 
