@@ -372,5 +372,5 @@ def test_compare_pairs_two_runs_episode_by_episode(tmp_path, capsys):
         compare_runs(a, short)
     with pytest.raises(FileNotFoundError, match="episode_results.json: no such file"):
         compare_runs(a, tmp_path)
-    with pytest.raises(ValueError, match="a controller_eval run has no agents"):
+    with pytest.raises(ValueError, match="a controller_eval run has one agent"):
         compare_runs(a, b, agent_a="CMTP + Learned")

@@ -121,6 +121,37 @@ def test_rows_intervals_and_the_no_stop_ablation(trained, evaluated):
     assert "| AG | CMTP-NS | - |" in table
 
 
+def test_episode_results_pair_two_models(evaluated):
+    """episode_results.json averages to results.json's rows, and `topovln compare` pairs two
+    models of the run; a never-stopping model has no SR to pair."""
+    from topovln.cli import main
+    from topovln.evaluate.compare import compare_runs
+
+    out, result = evaluated
+    episodes = json.loads((out / "episode_results.json").read_text())
+    for r in result.rows:
+        cell = (r["model"], r["map"], r["split"])
+        mine = [e for e in episodes if (e["model"], e["map"], e["split"]) == cell]
+        assert len(mine) == r["episodes"]
+        assert sum(e["off_edge_hops"] for e in mine) == r["off_edge_hops"]
+        for name in ("sr", "os", "ne"):
+            if r[name] is None:
+                assert {e[name] for e in mine} == {None}
+            else:
+                assert np.mean([e[name] for e in mine]) == pytest.approx(r[name])
+    compared = compare_runs(out, out, "CMTP", "GNN")
+    assert (compared["model_a"], compared["model_b"]) == ("CMTP", "GNN")
+    sr = {(r["model"], r["map"], r["split"]): r["sr"] for r in result.rows}
+    for cell in compared["cells"]:
+        key = (cell["map"], cell["split"])
+        assert cell["success_a"] == pytest.approx(sr[("CMTP", *key)])
+        assert cell["success_b"] == pytest.approx(sr[("GNN", *key)])
+    assert compared["total"]["episodes"] == sum(c["episodes"] for c in compared["cells"])
+    with pytest.raises(ValueError, match="model 'CMTP-NS' has no sr"):
+        compare_runs(out, out, "CMTP", "CMTP-NS")
+    assert main(["compare", str(out), "--agent-a", "CMTP", "--agent-b", "CMTP"]) == 0
+
+
 def test_attention_rows_are_distributions_over_the_words(trained, evaluated, tmp_path):
     root, source = trained
     _, result = evaluated

@@ -182,7 +182,7 @@ def test_episode_results_pair_two_agents(evaluated, tmp_path, capsys):
     row = {"setting": "unbiased", "map": "ag", "split": "unseen", "scene": 0, "episode": 0}
     (tmp_path / "episode_results.json").write_text(json.dumps([row | {"success": 1.0}]))
     assert main(["compare", str(tmp_path), str(evaluated), "--agent-b", oracle]) == 2
-    assert "different kinds of evaluation" in capsys.readouterr().err
+    assert "is a controller_eval run" in capsys.readouterr().err
 
 
 def test_a_new_planner_is_one_file_and_one_recipe_key(vln_setup, tmp_path):

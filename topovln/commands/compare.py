@@ -1,9 +1,9 @@
 """``topovln compare RUN_A [RUN_B]``: two evaluations of the same episodes, episode by episode.
 
-Two controller_eval runs, two vln_eval runs, or two agents of one vln_eval run (``RUN_B``
-defaults to ``RUN_A``; ``--agent-a`` / ``--agent-b`` name the agents). Prints one JSON object:
-``cells`` (per cell: each side's success, the episodes only A / only B succeeded on, the exact
-McNemar p-value) and ``total`` (the same over every episode); see
+Two controller_eval, planner_eval or vln_eval runs, or two models / agents of one planner_eval
+/ vln_eval run (``RUN_B`` defaults to ``RUN_A``; ``--agent-a`` / ``--agent-b`` name them).
+Prints one JSON object: ``cells`` (per cell: each side's success, the episodes only A / only B
+succeeded on, the exact McNemar p-value) and ``total`` (the same over every episode); see
 :mod:`topovln.evaluate.compare`.
 """
 
@@ -14,12 +14,14 @@ import json
 
 
 def add(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("run_a", help="run directory of a controller_eval or vln_eval (A)")
+    parser.add_argument("run_a", help="a controller_eval, planner_eval or vln_eval run directory")
     parser.add_argument(
-        "run_b", nargs="?", help="run directory of an evaluation of the same episodes (B; RUN_A)"
+        "run_b", nargs="?", help="a run directory of the same episodes (default: RUN_A)"
     )
-    parser.add_argument("--agent-a", help="vln_eval runs: the agent (its label) of RUN_A")
-    parser.add_argument("--agent-b", help="vln_eval runs: the agent (its label) of RUN_B")
+    for side in ("a", "b"):
+        parser.add_argument(
+            f"--agent-{side}", help=f"RUN_{side.upper()}'s vln_eval agent or planner_eval model"
+        )
     parser.set_defaults(handler=run)
 
 

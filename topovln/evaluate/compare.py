@@ -1,18 +1,13 @@
 """Paired comparison of two evaluations of the same episodes (``topovln compare``).
 
-Both ``controller_eval`` and ``vln_eval`` write ``episode_results.json``, one row per episode.
-Two runs (or two agents of one ``vln_eval`` run) are paired episode by episode: per cell, each
-side's success, the episodes only A / only B succeeded on, and the exact McNemar p-value
-(:func:`~topovln.evaluate.metrics.paired_sign_test`). Paired, a difference shows where the
-two sides' own intervals still overlap.
-
-Cells and episodes of each run kind:
-
-- controller_eval: cell (setting, map, split), episode (scene, episode); success ``success``;
-- vln_eval: one agent's rows, cell (map, split), episode ``episode_id``; success ``sr``.
+``controller_eval``, ``planner_eval`` and ``vln_eval`` write ``episode_results.json``, one row
+per episode. Two runs (or two models / agents of one planner_eval / vln_eval run) are paired
+episode by episode: per cell, each side's success, the episodes only A / only B succeeded on,
+and the exact McNemar p-value (:func:`~topovln.evaluate.metrics.paired_sign_test`). Paired, a
+difference shows where the two sides' own intervals still overlap.
 
 Example:
-    >>> result = compare_runs("runs/vln_a", "runs/vln_b")  # doctest: +SKIP
+    >>> result = compare_runs("runs/planner_eval_a", "runs/planner_eval_b")  # doctest: +SKIP
     >>> result["total"]["only_a"], result["total"]["p_value"]  # doctest: +SKIP
 """
 
@@ -29,47 +24,67 @@ EPISODES_FILE = "episode_results.json"
 
 
 @dataclass(frozen=True)
-class Outcomes:
-    """One side of a comparison: success per episode key (the cell's fields, then the
-    episode's), and the names of the cell's fields."""
+class RunKind:
+    """How one evaluation's episode rows pair: who ran them (the field naming the model or
+    agent, None when a run has one), the cell's fields, the episode's, the success field."""
 
+    job: str
+    who: str | None
     cell: tuple[str, ...]
+    episode: tuple[str, ...]
+    success: str
+
+
+RUN_KINDS = (
+    RunKind("vln_eval", "agent", ("map", "split"), ("episode_id",), "sr"),
+    RunKind("planner_eval", "model", ("map", "split"), ("episode_id",), "sr"),
+    RunKind("controller_eval", None, ("setting", "map", "split"), ("scene", "episode"), "success"),
+)
+
+
+@dataclass(frozen=True)
+class Outcomes:
+    """One side of a comparison: its run kind, whose rows (None for a controller_eval run) and
+    success per episode key (the cell's fields, then the episode's)."""
+
+    kind: RunKind
+    who: str | None
     success: dict[tuple, bool]
-    agent: str | None = None
 
 
-def load_outcomes(run: str | Path, agent: str | None = None) -> Outcomes:
-    """A run's per-episode successes; ``agent`` picks one agent of a vln_eval run (needed when
-    it evaluated several)."""
+def load_outcomes(run: str | Path, who: str | None = None) -> Outcomes:
+    """A run's per-episode successes; ``who`` picks one agent of a vln_eval run or one model of
+    a planner_eval run (needed when it evaluated several)."""
     path = Path(run) / EPISODES_FILE
     if not path.is_file():
         raise FileNotFoundError(
-            f"{path}: no such file (controller_eval and vln_eval runs write it)"
+            f"{path}: no such file (controller_eval, planner_eval and vln_eval runs write it)"
         )
     rows: list[dict[str, Any]] = json.loads(path.read_text())
-    if rows and "agent" in rows[0]:  # vln_eval
-        labels = list(dict.fromkeys(r["agent"] for r in rows))
-        if agent is None and len(labels) > 1:
-            raise ValueError(f"{path}: holds agents {labels}: name one (--agent-a / --agent-b)")
-        agent = labels[0] if agent is None else agent
-        if agent not in labels:
-            raise ValueError(f"{path}: no agent {agent!r}; it holds {labels}")
-        success = {
-            (r["map"], r["split"], r["episode_id"]): bool(r["sr"])
-            for r in rows
-            if r["agent"] == agent
-        }
-        return Outcomes(("map", "split"), success, agent)
-    if agent is not None:
-        raise ValueError(
-            f"{path}: a controller_eval run has no agents (--agent-a / --agent-b pick one of a "
-            "vln_eval run's)"
-        )
-    success = {
-        (r["setting"], r["map"], r["split"], r["scene"], r["episode"]): bool(r["success"])
-        for r in rows
-    }
-    return Outcomes(("setting", "map", "split"), success)
+    if not rows:
+        raise ValueError(f"{path}: holds no episodes")
+    kind = next(k for k in RUN_KINDS if k.who is None or k.who in rows[0])
+    if kind.who is None:
+        if who is not None:
+            raise ValueError(
+                f"{path}: a {kind.job} run has one agent (--agent-a / --agent-b pick a "
+                "planner_eval run's model or a vln_eval run's agent)"
+            )
+    else:
+        labels = list(dict.fromkeys(r[kind.who] for r in rows))
+        if who is None and len(labels) > 1:
+            raise ValueError(
+                f"{path}: holds {kind.who}s {labels}: name one (--agent-a / --agent-b)"
+            )
+        who = labels[0] if who is None else who
+        if who not in labels:
+            raise ValueError(f"{path}: no {kind.who} {who!r}; it holds {labels}")
+        rows = [r for r in rows if r[kind.who] == who]
+    if rows[0][kind.success] is None:
+        raise ValueError(f"{path}: {kind.who} {who!r} has no {kind.success} (it never stops)")
+    fields = kind.cell + kind.episode
+    success = {tuple(r[f] for f in fields): bool(r[kind.success]) for r in rows}
+    return Outcomes(kind, who, success)
 
 
 def compare_runs(
@@ -78,13 +93,14 @@ def compare_runs(
     agent_a: str | None = None,
     agent_b: str | None = None,
 ) -> dict[str, Any]:
-    """Pair two runs of the same episodes (the same recipe tasks, episodes and seed): ``cells``
+    """Pair two runs of the same episodes (the same recipe tasks, episodes and seed);
+    ``agent_a`` / ``agent_b`` name each side's vln_eval agent or planner_eval model. ``cells``
     (one row per cell) and ``total`` (every episode), as the module docstring says."""
     a, b = load_outcomes(run_a, agent_a), load_outcomes(run_b, agent_b)
-    if a.cell != b.cell:
+    if a.kind != b.kind:
         raise ValueError(
-            f"{run_a} and {run_b} are different kinds of evaluation (cells {a.cell} and "
-            f"{b.cell}): compare two controller_eval or two vln_eval runs"
+            f"{run_a} is a {a.kind.job} run, {run_b} a {b.kind.job} run: compare two runs of "
+            "one kind"
         )
     if a.success.keys() != b.success.keys():
         raise ValueError(
@@ -93,19 +109,17 @@ def compare_runs(
             f"{len(b.success.keys() - a.success.keys())} only in the second): compare runs of "
             "the same tasks and seed"
         )
-    if not a.success:
-        raise ValueError(f"{run_a}: {EPISODES_FILE} holds no episodes")
-    width = len(a.cell)
+    width = len(a.kind.cell)
     cells = [
         {
-            **dict(zip(a.cell, cell, strict=True)),
+            **dict(zip(a.kind.cell, cell, strict=True)),
             **paired([k for k in a.success if k[:width] == cell], a.success, b.success),
         }
         for cell in dict.fromkeys(k[:width] for k in a.success)
     ]
     out: dict[str, Any] = {"run_a": str(run_a), "run_b": str(run_b)}
-    if a.agent is not None:
-        out |= {"agent_a": a.agent, "agent_b": b.agent}
+    if a.kind.who is not None:
+        out |= {f"{a.kind.who}_a": a.who, f"{a.kind.who}_b": b.who}
     return out | {"cells": cells, "total": paired(list(a.success), a.success, b.success)}
 
 

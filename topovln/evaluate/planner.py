@@ -10,10 +10,12 @@ stops: only its OS (and path length) are reported; SR, NE and the success-based 
 as the paper's "-".
 
 The output folder receives `results.json` (a list of rows: `model`, `variant`, `map`, `split`,
-`episodes`, `sr`, `os`, `ne`, ..., and `<metric>_ci` = [low, high]; rates are fractions in
-[0, 1], distances metres), `table.md` (Table 1's layout, rates in percent) and `plans.json`
-(every plan's nodes per model, map and split, by episode id). The attention examples come back
-for drawing (topovln.viz.attention).
+`episodes`, `sr`, `os`, `ne`, ..., and `<metric>_ci` = [low, high]; rates are fractions in [0,
+1], distances metres), `episode_results.json` (one row per model and episode: `model`, `map`,
+`split`, `episode_id`, `scene`, its metrics and `off_edge_hops`; two models or runs pair episode
+by episode with :mod:`topovln.evaluate.compare`), `table.md` (Table 1's layout, rates in
+percent) and `plans.json` (every plan's nodes per model, map and split, by episode id). The
+attention examples come back for drawing (topovln.viz.attention).
 
 Example:
     >>> config = PlannerEvalConfig(models=(PlannerModelEntry("CMTP", "models/planner/cmtp.pt"),))
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +37,7 @@ import torch
 from topovln.data.files import SPLITS, load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.devices import check_device, resolve_device
+from topovln.evaluate.compare import EPISODES_FILE
 from topovln.evaluate.metrics import episode_metrics, summarize, wilson_interval
 from topovln.io import atomic_write_text
 from topovln.maps import MAP_KINDS
@@ -303,6 +306,7 @@ def evaluate_planners(
 
     rng = np.random.default_rng(seed)
     rows: list[dict[str, Any]] = []
+    per_episode: list[dict[str, Any]] = []
     plans_out: dict[str, dict[str, dict[str, dict[str, list[int]]]]] = {}
     attention: list[AttentionExample] = []
     for entry in config.models:
@@ -325,8 +329,9 @@ def evaluate_planners(
             for split in config.splits:
                 data = data_for(fcfg, pcfg, meta["feature_digest"], split, kind)
                 plans = predict_plans(model, data, config.batch_size)
+                metrics = plan_metrics(data, plans)
                 summary = summarize(
-                    plan_metrics(data, plans),
+                    metrics,
                     rng,
                     config.confidence,
                     config.bootstrap_resamples,
@@ -334,6 +339,18 @@ def evaluate_planners(
                 )
                 off = off_edge_hops(data, plans)
                 crossing = int((off > 0).sum())
+                per_episode += [
+                    {
+                        "model": entry.name,
+                        "map": kind,
+                        "split": split,
+                        "episode_id": sample.episode.episode_id,
+                        "scene": sample.episode.scene_id,
+                        **{k: v if keep(k) else None for k, v in asdict(m).items()},
+                        "off_edge_hops": int(hops),
+                    }
+                    for sample, m, hops in zip(data.samples, metrics, off, strict=True)
+                ]
                 rows.append(
                     {
                         "model": entry.name,
@@ -372,6 +389,7 @@ def evaluate_planners(
                         np.random.default_rng(seed),
                     )
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
+    atomic_write_text(out_dir / EPISODES_FILE, json.dumps(per_episode, indent=0) + "\n")
     atomic_write_text(out_dir / "table.md", markdown_table(rows, config.splits, config.confidence))
     atomic_write_text(out_dir / "plans.json", json.dumps(plans_out) + "\n")
     summary: dict[str, Any] = {"rows": len(rows)}
