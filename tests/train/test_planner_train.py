@@ -177,6 +177,8 @@ def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, 
     kept = sum(ep.node_path(k) is not None for ep in episodes for k in ("ag", "predefined"))
     assert summary["train_samples"] == kept > len(episodes) and summary["variant"] == variant
     assert np.isfinite(summary["final_train_loss"]) and 0 <= summary["final_val_sr"] <= 1
+    per_kind = [summary[f"final_val_sr_{k}"] for k in ("ag", "predefined")]  # pooled: between
+    assert min(per_kind) - 1e-9 <= summary["final_val_sr"] <= max(per_kind) + 1e-9
     assert any("epoch/val_accuracy" in m for _, m in logged)
     state = read_planner_checkpoint(ckpt / "last.pt")
     assert state["epoch"] == 2 and len(state["history"]) == 3

@@ -303,7 +303,8 @@ def plan_outcomes(data: PlannerData, plans: list[np.ndarray]) -> dict[str, np.nd
 
 @torch.no_grad()
 def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> dict[str, float]:
-    """Teacher-forced loss / accuracy (sample-weighted batch means) and plan SR / OS / NE."""
+    """Teacher-forced loss / accuracy (sample-weighted batch means) and plan SR / OS / NE, with
+    SR / OS per map kind (``sr_ag``, ``os_predefined``, ...) where there are two."""
     was_training = model.training
     model.eval()
     device = next(model.parameters()).device
@@ -314,10 +315,18 @@ def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> di
         acc += float(out.accuracy) * len(rows)
     model.train(was_training)
     outcome = plan_outcomes(data, predict_plans(model, data, batch_size))
+    kinds = np.array([s.kind for s in data.samples])
+    # Selection pools the kinds; their SRs can move apart between epochs (README, Table 1).
+    per_kind = {
+        f"{name}_{kind}": float(outcome[name][kinds == kind].mean())
+        for kind in (dict.fromkeys(kinds) if len(set(kinds)) > 1 else ())
+        for name in ("sr", "os")
+    }
     return {
         "loss": loss / len(data),
         "accuracy": acc / len(data),
         **{k: float(v.mean()) for k, v in outcome.items()},
+        **per_kind,
     }
 
 
