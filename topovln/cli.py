@@ -39,7 +39,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "navigate": ("topovln.commands.navigate:add", "run and picture one episode of a VLN agent"),
     "compare": (
         "topovln.commands.compare:add",
-        "two evaluations (or vln_eval agents) of the same episodes, paired (JSON)",
+        "two evaluations (or models / agents of one) of the same episodes, paired (JSON)",
     ),
     "launch": (
         "topovln.commands.launch:add",

@@ -315,13 +315,15 @@ def validate(model: CMTP | GNNPlanner, data: PlannerData, batch_size: int) -> di
         acc += float(out.accuracy) * len(rows)
     model.train(was_training)
     outcome = plan_outcomes(data, predict_plans(model, data, batch_size))
-    kinds = np.array([s.kind for s in data.samples])
     # Selection pools the kinds; their SRs can move apart between epochs (README, Table 1).
-    per_kind = {
-        f"{name}_{kind}": float(outcome[name][kinds == kind].mean())
-        for kind in (dict.fromkeys(kinds) if len(set(kinds)) > 1 else ())
-        for name in ("sr", "os")
-    }
+    kinds = np.array([s.kind for s in data.samples])
+    per_kind: dict[str, float] = {}
+    if len(set(kinds)) > 1:
+        per_kind = {
+            f"{name}_{kind}": float(outcome[name][kinds == kind].mean())
+            for kind in dict.fromkeys(kinds)
+            for name in ("sr", "os")
+        }
     return {
         "loss": loss / len(data),
         "accuracy": acc / len(data),
