@@ -23,7 +23,7 @@ from topovln.evaluate.controller import (
     summarize,
 )
 from topovln.maps import ExplorationConfig, MapsConfig
-from topovln.modules.controller import ControllerConfig, HighLevelController
+from topovln.modules.controller import ControllerConfig, HighLevelController, RotationEnsemble
 from topovln.sim import Action, PanoramaConfig, SimConfig
 from topovln.train import EpisodeResult, save_controller
 
@@ -192,7 +192,9 @@ def test_evaluation_writes_results_for_every_setting_map_and_split(
         )
 
 
-def test_sector_scores_on_fresh_expert_samples(small_env, untrained_controller, tmp_path):
+def test_sector_scores_on_fresh_expert_samples(
+    small_env, untrained_controller, tmp_path, monkeypatch
+):
     cfg = ControllerEvalConfig(
         checkpoint=str(untrained_controller),
         env=small_env,
@@ -214,6 +216,23 @@ def test_sector_scores_on_fresh_expert_samples(small_env, untrained_controller, 
     assert table.startswith("C_high on fresh expert samples") and "| seen | 1 |" in table
     with pytest.raises(ValueError, match="nothing to measure"):
         replace(cfg, sector_samples=0)
+    # With a rotation ensemble the scores are the ensemble's, as its episodes would run it.
+    import topovln.evaluate.controller as controller_eval
+
+    scored, real = [], controller_eval.accuracy
+
+    def recording(model, samples, name):
+        scored.append(model)
+        return real(model, samples, name)
+
+    monkeypatch.setattr(controller_eval, "accuracy", recording)
+    ensembled = replace(cfg, unseen_scenes=(), rotation_ensemble=8)
+    evaluate_controller(ensembled, tmp_path / "rot", seed=0)
+    (row,) = json.loads((tmp_path / "rot" / "sectors.json").read_text())
+    assert row["rotation_ensemble"] == 8 and sectors[0]["rotation_ensemble"] == 1
+    assert isinstance(scored[0], RotationEnsemble) and len(scored[0].shifts) == 8
+    with pytest.raises(ValueError, match="rotation_ensemble=7: must be an integer dividing 24"):
+        replace(cfg, rotation_ensemble=7)
 
 
 class NodeReader(torch.nn.Module):

@@ -393,8 +393,10 @@ def test_env_geometry_reaches_the_clearance_c_low():
     assert default == ControllerConfig()
 
 
-def test_a_recipe_picks_the_clearance_c_low_of_a_learned_controller(tmp_path):
-    from topovln.modules.controller import ClearanceController
+def test_a_recipe_picks_the_clearance_c_low_and_rotation_ensemble_of_a_learned_controller(
+    tmp_path,
+):
+    from topovln.modules.controller import ClearanceController, RotationEnsemble
     from topovln.modules.controller.checkpoint import save_controller
     from topovln.policies.registry import AgentContext, ControllerSpec, build_controller_component
 
@@ -409,3 +411,13 @@ def test_a_recipe_picks_the_clearance_c_low_of_a_learned_controller(tmp_path):
     assert plain.label == "Learned (sigma2=3)"
     with pytest.raises(ValueError, match="ControllerSpec.low_level='pid': expected one of"):
         ControllerSpec("learned", checkpoint=str(path), low_level="pid")
+    assert not isinstance(plain.module.module[0].module.c_high, RotationEnsemble)
+    spec = ControllerSpec(
+        "learned", checkpoint=str(path), low_level="clearance", rotation_ensemble=8
+    )
+    ensembled = build_controller_component(spec, ctx)
+    assert ensembled.label == "Learned (sigma2=3, clearance C_low, 8 rotations)"
+    c_high = ensembled.module.module[0].module.c_high
+    assert isinstance(c_high, RotationEnsemble) and len(c_high.shifts) == 8
+    with pytest.raises(ValueError, match="ControllerSpec.rotation_ensemble=5: must be an integer"):
+        ControllerSpec("learned", checkpoint=str(path), rotation_ensemble=5)

@@ -225,6 +225,33 @@ def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, 
         train_planner(other, source, tmp_path / "bad", seed=0)
 
 
+def test_init_fine_tunes_a_checkpoints_weights_on_one_map_kind(dataset, train_config, tmp_path):
+    cfg = train_config(dataset, epochs=1, map_kind="both")
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    train_planner(cfg, source, tmp_path / "base", seed=0)
+    base = tmp_path / "base/checkpoints/last.pt"
+    start = read_planner_checkpoint(base)["model"]
+    # lr so small that a step cannot move a weight: the fine-tune ends where its init began
+    # (batch norm's running statistics, which follow the data, aside)
+    start = {n: v for n, v in start.items() if "running_" not in n and "num_batches" not in n}
+    tiny_lr = replace(cfg, map_kind="ag", lr=1e-20)
+    summary = train_planner(replace(tiny_lr, init=str(base)), source, tmp_path / "tuned", seed=1)
+    tuned = read_planner_checkpoint(tmp_path / "tuned/checkpoints/last.pt")
+    assert summary["init"] == str(base) and summary["map_kind"] == "ag"
+    assert tuned["epoch"] == 0 and len(tuned["history"]) == 1  # fresh epochs and history
+    for name, value in start.items():
+        torch.testing.assert_close(tuned["model"][name], value)
+    fresh = read_planner_checkpoint(
+        train_planner(tiny_lr, source, tmp_path / "fresh", seed=1)["checkpoint"]
+    )["model"]
+    assert any(not torch.equal(fresh[n], v) for n, v in start.items())
+    with pytest.raises(ValueError, match="init=.* and resume=.*give one of them"):
+        replace(cfg, init=str(base), resume=str(base))
+    other = replace(cfg, planner=tiny_planner(d_ff=32), init=str(base))
+    with pytest.raises(ValueError, match="another planner config"):
+        train_planner(other, source, tmp_path / "bad", seed=0)
+
+
 def test_train_houses_keeps_the_first_houses_for_training_and_val_seen(train_config, tmp_path):
     write_synthetic_dataset(
         tmp_path / "data", tmp_path / "maps", synthetic_config(train_houses=2), seed=0

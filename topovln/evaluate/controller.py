@@ -50,7 +50,13 @@ from topovln.errors import require_at_least
 from topovln.evaluate.compare import EPISODES_FILE
 from topovln.evaluate.metrics import spl, wilson_interval
 from topovln.io import atomic_write_text
-from topovln.modules.controller import ControllerConfig, HighLevelController, check_low_level
+from topovln.modules.controller import (
+    ControllerConfig,
+    HighLevelController,
+    RotationEnsemble,
+    check_low_level,
+    check_rotation_ensemble,
+)
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.policies import build_controller_policy, with_env_geometry
 from topovln.train.collection import ExpertLocalisation, task_envs
@@ -147,6 +153,9 @@ class ControllerEvalConfig:
                 f"ControllerEvalConfig.oracle={self.oracle!r}: expected one of {ORACLES}"
             )
         check_low_level("ControllerEvalConfig.low_level", self.low_level, allow_none=True)
+        check_rotation_ensemble(
+            "ControllerEvalConfig.rotation_ensemble", self.rotation_ensemble, allow_none=True
+        )
         if self.localisation_threshold is not None and not self.localisation_threshold > 0:
             raise ValueError(
                 f"ControllerEvalConfig.localisation_threshold={self.localisation_threshold}: "
@@ -212,15 +221,19 @@ def sector_scores(
     scenes: tuple[int, ...],
     seed: int,
 ) -> dict[str, Any]:
-    """C_high's accuracy on ``config.sector_samples`` fresh expert samples in ``scenes``."""
+    """C_high's accuracy on ``config.sector_samples`` fresh expert samples in ``scenes`` (as a
+    `RotationEnsemble` where ``ctrl_cfg.rotation_ensemble`` > 1, as the episodes run it)."""
     dagger = replace(DaggerConfig.preset("cpu"), controller=ctrl_cfg, env=config.env)
     samples = expert_samples(dagger, scenes, config.sector_samples, seed)
     device = next(c_high.parameters()).device  # where an earlier split's episodes moved it
-    scores = accuracy(c_high.eval(), samples.to(device), "sector")
+    rotations = ctrl_cfg.rotation_ensemble
+    model = RotationEnsemble(c_high, rotations) if rotations > 1 else c_high
+    scores = accuracy(model.eval(), samples.to(device), "sector")
     return {
         "split": split,
         "scenes": list(scenes),
         "samples": len(samples),
+        "rotation_ensemble": rotations,
         **{name.removeprefix("sector_"): value for name, value in scores.items()},
     }
 

@@ -33,7 +33,7 @@ from torchrl.envs.transforms import Transform
 
 from topovln import keys
 from topovln.envs.vln import ACTION_EXPERT
-from topovln.modules.controller import check_low_level
+from topovln.modules.controller import check_low_level, check_rotation_ensemble
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.modules.e2e import E2E_VARIANTS, load_e2e
 from topovln.modules.features import FeatureConfig
@@ -75,6 +75,10 @@ class ControllerSpec:
     """C_low of the learned controller ("facing", the paper's, or "clearance"); null keeps the
     checkpoint's. The VLN env's camera rig and body radius are the sim's defaults, which are
     ControllerConfig's."""
+    rotation_ensemble: int | None = None
+    """Average the learned C_high over this many evenly spaced whole-sector rotations of its
+    inputs (a divisor of 24; 1 = off, the paper's; `RotationEnsemble`); null keeps the
+    checkpoint's."""
     label: str | None = None
     """Row label in tables; null takes the registered controller's."""
 
@@ -82,6 +86,9 @@ class ControllerSpec:
         if self.sigma2 is not None and not self.sigma2 > 0:
             raise ValueError(f"ControllerSpec.sigma2={self.sigma2!r}: must be > 0 or null")
         check_low_level("ControllerSpec.low_level", self.low_level, allow_none=True)
+        check_rotation_ensemble(
+            "ControllerSpec.rotation_ensemble", self.rotation_ensemble, allow_none=True
+        )
 
 
 @dataclass(frozen=True)
@@ -293,10 +300,17 @@ def _learned(spec: ControllerSpec, context: AgentContext) -> BuiltController:
     if not spec.checkpoint:
         raise ValueError("controller 'learned' needs a checkpoint (controller.checkpoint)")
     config, c_high = load_controller(spec.checkpoint)
-    config = replace(config, sigma2=spec.sigma2, low_level=spec.low_level or config.low_level)
+    config = replace(
+        config,
+        sigma2=spec.sigma2,
+        low_level=spec.low_level or config.low_level,
+        rotation_ensemble=spec.rotation_ensemble or config.rotation_ensemble,
+    )
     settings = ["unbiased" if spec.sigma2 is None else f"sigma2={spec.sigma2:g}"]
     if config.low_level != "facing":
         settings.append(f"{config.low_level} C_low")
+    if config.rotation_ensemble > 1:
+        settings.append(f"{config.rotation_ensemble} rotations")
     return BuiltController(
         build_controller_policy(config, c_high),
         f"Learned ({', '.join(settings)})",

@@ -133,6 +133,10 @@ class PlannerTrainConfig:
     export: str | None = None
     # Checkpoint file (a run's checkpoints/last.pt) to resume from; None starts afresh.
     resume: str | None = None
+    # Planner checkpoint (a run's checkpoints/*.pt or an exported model) whose weights start
+    # this training: a fine-tune, say on one map kind, with a fresh optimiser, schedule and
+    # epochs. Its planner config and node features must be this recipe's. None: random weights.
+    init: str | None = None
     # torch intra-op threads (0 keeps torch's default).
     threads: int = 0
     # Where the model trains: "auto" (CUDA when available), "cpu", "cuda", "cuda:1", ...
@@ -171,6 +175,11 @@ class PlannerTrainConfig:
             raise bad("val_split", "a split: train, val_seen, val_unseen or test")
         if not isinstance(self.threads, int) or self.threads < 0:
             raise bad("threads", "an integer >= 0")
+        if self.init is not None and self.resume is not None:
+            raise ValueError(
+                f"PlannerTrainConfig: init={self.init!r} and resume={self.resume!r}: a resumed "
+                "run already has its weights; give one of them"
+            )
 
     @classmethod
     def preset(cls, name: str) -> PlannerTrainConfig:
@@ -360,6 +369,18 @@ def global_means(loss: Means, accuracy: Means) -> tuple[torch.Tensor, float, flo
 # --- the loop --------------------------------------------------------------------------------
 
 
+def matching_checkpoint(path: str, pcfg: PlannerConfig, feature_digest: str) -> dict[str, Any]:
+    """The planner checkpoint at `path`, which must have been trained with `pcfg` on node
+    features of `feature_digest` (what resume and init load)."""
+    state = read_planner_checkpoint(path)
+    if state["planner_config"] != asdict(pcfg) or state["feature_digest"] != feature_digest:
+        raise ValueError(
+            f"{path}: checkpoint was trained with another planner config or other node features "
+            "than this recipe"
+        )
+    return state
+
+
 def train_planner(
     config: PlannerTrainConfig,
     source: DatasetMaps,
@@ -415,13 +436,10 @@ def train_planner(
         torch.manual_seed(distributed.rank_seed(seed))  # dropout differs between ranks
     history: list[dict[str, float]] = []
     first_epoch = 0
+    if config.init is not None:
+        model.load_state_dict(matching_checkpoint(config.init, pcfg, extractor.digest)["model"])
     if config.resume is not None:
-        state = read_planner_checkpoint(config.resume)
-        if state["planner_config"] != asdict(pcfg) or state["feature_digest"] != extractor.digest:
-            raise ValueError(
-                f"{config.resume}: checkpoint was trained with another planner "
-                "config or other node features than this recipe"
-            )
+        state = matching_checkpoint(config.resume, pcfg, extractor.digest)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])  # follows the parameters' device
         sched.load_state_dict(state["scheduler"])
@@ -527,6 +545,7 @@ def train_planner(
         f"best_val_{key}": best[f"val_{key}"],
         "checkpoint": str(chosen),
         "export": config.export,
+        "init": config.init,
         "data_load_s": load_s,
         "train_s": train_time,
         "ranks": world,

@@ -1,7 +1,7 @@
 """The paper's hierarchical controller: C_high (encoder + heads), the stubbornness bias, C_low."""
 
 from topovln.modules.controller.bias import StubbornnessBias
-from topovln.modules.controller.config import PRESETS, ControllerConfig
+from topovln.modules.controller.config import PRESETS, ControllerConfig, check_rotation_ensemble
 from topovln.modules.controller.encoder import PanoramaEncoder, panorama_input
 from topovln.modules.controller.ensemble import RotationEnsemble
 from topovln.modules.controller.heads import HighLevelController
@@ -29,6 +29,7 @@ __all__ = [
     "StubbornnessBias",
     "build_low_level",
     "check_low_level",
+    "check_rotation_ensemble",
     "panorama_input",
     "rotate_panoramas",
     "rotate_sample",

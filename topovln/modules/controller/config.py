@@ -14,6 +14,16 @@ def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+def check_rotation_ensemble(field: str, value: Any, allow_none: bool = False) -> None:
+    """Raise a ValueError naming ``field`` unless ``value`` is a rotation count of
+    `RotationEnsemble` (an integer dividing N_SECTORS; 1 = off), or None where ``allow_none``
+    (a recipe override that keeps the checkpoint's)."""
+    if (allow_none and value is None) or (_is_int(value) and value >= 1 and not N_SECTORS % value):
+        return
+    null = " or null" if allow_none else ""
+    raise ValueError(f"{field}={value!r}: must be an integer dividing {N_SECTORS} (1 = off){null}")
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Everything that shapes the hierarchical controller; `ControllerConfig.preset(name, **kw)`.
@@ -88,12 +98,7 @@ class ControllerConfig:
             low = 0 if name in ("max_advances", "seed") else 1
             if not _is_int(value) or value < low:
                 raise ValueError(f"ControllerConfig.{name}={value!r}: must be an integer >= {low}")
-        r = self.rotation_ensemble
-        if not _is_int(r) or r < 1 or N_SECTORS % r:
-            raise ValueError(
-                f"ControllerConfig.rotation_ensemble={r!r}: must be an integer dividing "
-                f"{N_SECTORS} (1 = off)"
-            )
+        check_rotation_ensemble("ControllerConfig.rotation_ensemble", self.rotation_ensemble)
         if self.pano_width % N_SECTORS:
             raise ValueError(
                 f"ControllerConfig.pano_width={self.pano_width!r}: "
