@@ -351,17 +351,18 @@ def test_unknown_low_level_is_an_error():
         ControllerEvalConfig(low_level="pid")
 
 
-def write_episodes(run: Path, successes: list[bool]) -> Path:
+def write_episodes(run: Path, successes: list[bool], settings=("sigma2=3",)) -> Path:
     run.mkdir(parents=True)
     rows = [
         {
-            "setting": "sigma2=3",
+            "setting": setting,
             "map": "ag",
             "split": "unseen",
             "scene": 7,
             "episode": i,
             "success": float(s),
         }
+        for setting in settings
         for i, s in enumerate(successes)
     ]
     (run / "episode_results.json").write_text(json.dumps(rows))
@@ -387,8 +388,18 @@ def test_compare_pairs_two_runs_episode_by_episode(tmp_path, capsys):
     assert out["total"] == {k: row[k] for k in out["total"]}
     assert "agent_a" not in out
     short = write_episodes(tmp_path / "c", [True, False])
-    with pytest.raises(ValueError, match="hold different episodes .3 only in the first"):
+    with pytest.raises(ValueError, match="hold different episodes in the cells both have .3 only"):
         compare_runs(a, short)
+    # A setting only one run has is left out of the pairing and listed.
+    both = write_episodes(tmp_path / "d", [False] * 5, settings=("unbiased", "sigma2=3"))
+    out = compare_runs(both, b)
+    assert [c["setting"] for c in out["cells"]] == ["sigma2=3"]
+    assert out["total"]["episodes"] == 5 and out["total"]["only_b"] == 4
+    assert out["only_in_a"] == [{"setting": "unbiased", "map": "ag", "split": "unseen"}]
+    assert "only_in_b" not in out and "only_in_a" not in compare_runs(a, b)
+    other = write_episodes(tmp_path / "e", [True] * 5, settings=("sigma2=5",))
+    with pytest.raises(ValueError, match="share no cell .setting, map, split"):
+        compare_runs(a, other)
     with pytest.raises(FileNotFoundError, match="episode_results.json: no such file"):
         compare_runs(a, tmp_path)
     with pytest.raises(ValueError, match="a controller_eval run has one agent"):

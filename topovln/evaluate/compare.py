@@ -95,32 +95,49 @@ def compare_runs(
 ) -> dict[str, Any]:
     """Pair two runs of the same episodes (the same recipe tasks, episodes and seed);
     ``agent_a`` / ``agent_b`` name each side's vln_eval agent or planner_eval model. ``cells``
-    (one row per cell) and ``total`` (every episode), as the module docstring says."""
+    (one row per cell both runs hold) and ``total`` (their episodes), as the module docstring
+    says; ``only_in_a`` / ``only_in_b`` list the cells one run lacks (a setting or split the
+    other did not run), where there are any."""
     a, b = load_outcomes(run_a, agent_a), load_outcomes(run_b, agent_b)
     if a.kind != b.kind:
         raise ValueError(
             f"{run_a} is a {a.kind.job} run, {run_b} a {b.kind.job} run: compare two runs of "
             "one kind"
         )
-    if a.success.keys() != b.success.keys():
-        raise ValueError(
-            f"{run_a} and {run_b} hold different episodes "
-            f"({len(a.success.keys() - b.success.keys())} only in the first, "
-            f"{len(b.success.keys() - a.success.keys())} only in the second): compare runs of "
-            "the same tasks and seed"
-        )
     width = len(a.kind.cell)
+    cells_a = dict.fromkeys(k[:width] for k in a.success)
+    cells_b = dict.fromkeys(k[:width] for k in b.success)
+    shared = [c for c in cells_a if c in cells_b]  # a cell one run lacks (a setting, a split)
+    if not shared:
+        raise ValueError(f"{run_a} and {run_b} share no cell ({', '.join(a.kind.cell)})")
+    keys = [k for k in a.success if k[:width] in cells_b]
+    others = [k for k in b.success if k[:width] in cells_a]
+    if set(keys) != set(others):
+        raise ValueError(
+            f"{run_a} and {run_b} hold different episodes in the cells both have "
+            f"({len(set(keys) - set(others))} only in the first, "
+            f"{len(set(others) - set(keys))} only in the second): compare runs of the same "
+            "tasks and seed"
+        )
     cells = [
         {
             **dict(zip(a.kind.cell, cell, strict=True)),
-            **paired([k for k in a.success if k[:width] == cell], a.success, b.success),
+            **paired([k for k in keys if k[:width] == cell], a.success, b.success),
         }
-        for cell in dict.fromkeys(k[:width] for k in a.success)
+        for cell in shared
     ]
     out: dict[str, Any] = {"run_a": str(run_a), "run_b": str(run_b)}
     if a.kind.who is not None:
         out |= {f"{a.kind.who}_a": a.who, f"{a.kind.who}_b": b.who}
-    return out | {"cells": cells, "total": paired(list(a.success), a.success, b.success)}
+    unpaired = {
+        side: [dict(zip(a.kind.cell, c, strict=True)) for c in mine if c not in theirs]
+        for side, mine, theirs in (("only_in_a", cells_a, cells_b), ("only_in_b", cells_b, cells_a))
+    }
+    return out | {
+        "cells": cells,
+        "total": paired(keys, a.success, b.success),
+        **{side: c for side, c in unpaired.items() if c},
+    }
 
 
 def paired(keys: list[tuple], a: dict[tuple, bool], b: dict[tuple, bool]) -> dict[str, Any]:
