@@ -107,17 +107,17 @@ def compare_runs(
     width = len(a.kind.cell)
     cells_a = dict.fromkeys(k[:width] for k in a.success)
     cells_b = dict.fromkeys(k[:width] for k in b.success)
-    shared = [c for c in cells_a if c in cells_b]  # a cell one run lacks (a setting, a split)
+    shared = [c for c in cells_a if c in cells_b]
     if not shared:
         raise ValueError(f"{run_a} and {run_b} share no cell ({', '.join(a.kind.cell)})")
     keys = [k for k in a.success if k[:width] in cells_b]
-    others = [k for k in b.success if k[:width] in cells_a]
-    if set(keys) != set(others):
+    only_first = sum(k not in b.success for k in keys)
+    only_second = sum(k[:width] in cells_a and k not in a.success for k in b.success)
+    if only_first or only_second:
         raise ValueError(
             f"{run_a} and {run_b} hold different episodes in the cells both have "
-            f"({len(set(keys) - set(others))} only in the first, "
-            f"{len(set(others) - set(keys))} only in the second): compare runs of the same "
-            "tasks and seed"
+            f"({only_first} only in the first, {only_second} only in the second): compare runs "
+            "of the same tasks and seed"
         )
     cells = [
         {
@@ -129,15 +129,11 @@ def compare_runs(
     out: dict[str, Any] = {"run_a": str(run_a), "run_b": str(run_b)}
     if a.kind.who is not None:
         out |= {f"{a.kind.who}_a": a.who, f"{a.kind.who}_b": b.who}
-    unpaired = {
-        side: [dict(zip(a.kind.cell, c, strict=True)) for c in mine if c not in theirs]
-        for side, mine, theirs in (("only_in_a", cells_a, cells_b), ("only_in_b", cells_b, cells_a))
-    }
-    return out | {
-        "cells": cells,
-        "total": paired(keys, a.success, b.success),
-        **{side: c for side, c in unpaired.items() if c},
-    }
+    out |= {"cells": cells, "total": paired(keys, a.success, b.success)}
+    for side, mine, theirs in (("only_in_a", cells_a, cells_b), ("only_in_b", cells_b, cells_a)):
+        if lacking := [dict(zip(a.kind.cell, c, strict=True)) for c in mine if c not in theirs]:
+            out[side] = lacking  # a setting or split the other run did not run
+    return out
 
 
 def paired(keys: list[tuple], a: dict[tuple, bool], b: dict[tuple, bool]) -> dict[str, Any]:

@@ -53,9 +53,9 @@ from topovln.io import atomic_write_text
 from topovln.modules.controller import (
     ControllerConfig,
     HighLevelController,
-    RotationEnsemble,
     check_low_level,
     check_rotation_ensemble,
+    ensembled,
 )
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.policies import build_controller_policy, with_env_geometry
@@ -226,14 +226,13 @@ def sector_scores(
     dagger = replace(DaggerConfig.preset("cpu"), controller=ctrl_cfg, env=config.env)
     samples = expert_samples(dagger, scenes, config.sector_samples, seed)
     device = next(c_high.parameters()).device  # where an earlier split's episodes moved it
-    rotations = ctrl_cfg.rotation_ensemble
-    model = RotationEnsemble(c_high, rotations) if rotations > 1 else c_high
+    model = ensembled(c_high, ctrl_cfg.rotation_ensemble)
     scores = accuracy(model.eval(), samples.to(device), "sector")
     return {
         "split": split,
         "scenes": list(scenes),
         "samples": len(samples),
-        "rotation_ensemble": rotations,
+        "rotation_ensemble": ctrl_cfg.rotation_ensemble,
         **{name.removeprefix("sector_"): value for name, value in scores.items()},
     }
 

@@ -57,9 +57,9 @@ from topovln.keys import (
 from topovln.modules.controller import (
     ControllerConfig,
     LowLevelController,
-    RotationEnsemble,
     StubbornnessBias,
     build_low_level,
+    ensembled,
     panorama_input,
 )
 from topovln.sim.kinematics import Action
@@ -208,8 +208,7 @@ def build_controller_policy(
     `HighLevelController`; put it in eval mode for rollouts (batch norm). ``action_shape`` is the
     per-env shape of the env's action spec: () for ``Categorical(4)``.
     """
-    if config.rotation_ensemble > 1:
-        c_high = RotationEnsemble(c_high, config.rotation_ensemble)
+    c_high = ensembled(c_high, config.rotation_ensemble)
     c_low = build_low_level(config) if c_low is None else c_low
     bias = StubbornnessBias(config.sigma2) if bias is None else bias
     return TensorDictSequential(

@@ -3,7 +3,7 @@
 from topovln.modules.controller.bias import StubbornnessBias
 from topovln.modules.controller.config import PRESETS, ControllerConfig, check_rotation_ensemble
 from topovln.modules.controller.encoder import PanoramaEncoder, panorama_input
-from topovln.modules.controller.ensemble import RotationEnsemble
+from topovln.modules.controller.ensemble import RotationEnsemble, ensembled
 from topovln.modules.controller.heads import HighLevelController
 from topovln.modules.controller.loss import ControllerLoss, rotate_panoramas, rotate_sample
 from topovln.modules.controller.low_level import (
@@ -30,6 +30,7 @@ __all__ = [
     "build_low_level",
     "check_low_level",
     "check_rotation_ensemble",
+    "ensembled",
     "panorama_input",
     "rotate_panoramas",
     "rotate_sample",

@@ -49,3 +49,8 @@ class RotationEnsemble(nn.Module):
             log_probs = lp if log_probs is None else log_probs + lp
             rho = r if rho is None else rho + r
         return log_probs / len(self.shifts), rho / len(self.shifts)
+
+
+def ensembled(c_high: nn.Module, rotations: int) -> nn.Module:
+    """``c_high`` as a `RotationEnsemble` of ``rotations`` (itself for 1, the paper's)."""
+    return RotationEnsemble(c_high, rotations) if rotations > 1 else c_high
