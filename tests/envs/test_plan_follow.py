@@ -109,6 +109,7 @@ def test_map_plans_follow_graph_paths(env, plan_config, task):
         steps = td[keys.STATE_HEADING].item() / TURN_RAD
         assert abs(steps - round(steps)) < 1e-5
         assert td[keys.PLAN_K].item() == 1 and td[keys.CTRL_PHI_PREV].item() == -1
+        assert td[keys.CTRL_BUMPS].shape == (24,) and not td[keys.CTRL_BUMPS].any()
 
 
 def test_point_goals_are_within_five_metres(env, plan_config):
@@ -179,8 +180,12 @@ def test_carries_the_controller_state_and_checks_it(env, plan_config):
     td[keys.ACTION] = torch.tensor(Action.TURN_LEFT)
     td[keys.PLAN_K] = torch.tensor([2])
     td[keys.CTRL_PHI_PREV] = torch.tensor([7])
+    bumps = torch.zeros(24, dtype=torch.int64)
+    bumps[3] = 4
+    td[keys.CTRL_BUMPS] = bumps
     out = env.step(td)["next"]
     assert out[keys.PLAN_K].item() == 2 and out[keys.CTRL_PHI_PREV].item() == 7
+    assert torch.equal(out[keys.CTRL_BUMPS], bumps)
     assert out[EXPERT_SUBGOAL].item() == 2
     assert out[metric_key("premature_advances")].item() >= 0
     td = env.reset()

@@ -75,7 +75,13 @@ def test_the_env_carries_the_plan_and_executes_the_expert_action(env):
     td[keys.PLAN_NODES] = path
     td[keys.PLAN_LENGTH] = (path >= 0).sum().reshape(1)
     td[keys.ACTION] = torch.tensor(ACTION_EXPERT)
+    assert td[keys.CTRL_PHI_PREV].item() == -1 and not td[keys.CTRL_BUMPS].any()
+    td[keys.CTRL_PHI_PREV] = torch.tensor([5])
+    td[keys.CTRL_BUMPS] = torch.arange(24)
     out = env.step(td)["next"]
+    assert out[keys.CTRL_PHI_PREV].item() == 5 and torch.equal(
+        out[keys.CTRL_BUMPS], torch.arange(24)
+    )
     assert torch.equal(out[keys.PLAN_NODES], path)
     assert out[keys.PLAN_LENGTH].item() == (path >= 0).sum().item()
     assert out[keys.metric("steps")].item() == 1

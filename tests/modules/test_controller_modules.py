@@ -10,6 +10,7 @@ import torch
 
 from topovln.modules.controller import (
     ClearanceController,
+    ClearanceMemoryController,
     ControllerConfig,
     ControllerLoss,
     FacingController,
@@ -252,6 +253,12 @@ def test_low_level_registry():
     assert clear.reach == pytest.approx(0.4 + cfg.body_radius)
     with pytest.raises(ValueError, match="low_level='pid': expected one of"):
         ControllerConfig.preset("cpu", low_level="pid")
+    mem = build_low_level(
+        ControllerConfig.preset("cpu", low_level="clearance_memory", bump_memory=3)
+    )
+    assert isinstance(mem, ClearanceMemoryController) and mem.memory == 3
+    with pytest.raises(ValueError, match="bump_memory=0: must be an integer >= 1"):
+        ControllerConfig.preset("cpu", bump_memory=0)
 
 
 def room_depth(wall_x: float | None, height: int = 32, width: int = 96) -> torch.Tensor:
@@ -423,3 +430,28 @@ def test_loss_decreases_on_a_tiny_synthetic_problem():
         loss_fn(o_prev, o_curr, o_k, phi, rho)["loss"].backward()
         opt.step()
     assert eval_loss() < 0.6 * before
+
+
+def test_clearance_memory_walks_round_what_it_bumped_into_then_heads_back():
+    c_low = ClearanceMemoryController(memory=5)
+    phi = torch.softmax(logits_with_peaks({0: 3.0, 1: 1.0}), -1)
+    floor = room_depth(None)  # the depth shows nothing in the way (a low table hides below it)
+    bumps = torch.zeros(1, 24, dtype=torch.int64)
+    no_bump, bump = torch.tensor([[False]]), torch.tensor([[True]])
+    # No collision remembered: the clearance rule, and nothing to remember.
+    action, out = c_low(phi, heading_of(0), floor, no_bump, bumps)
+    assert action.item() == ClearanceController()(phi, heading_of(0), floor).item()
+    assert action.item() == Action.FORWARD and not out.any()
+    # That FORWARD collided: sector 0 is blocked, the agent turns to the free neighbour with the
+    # larger phi' (turning does not count the memory down).
+    action, bumps = c_low(phi, heading_of(0), floor, bump, bumps)
+    assert action.item() == Action.TURN_LEFT
+    assert bumps[0].nonzero().flatten().tolist() == [0] and bumps[0, 0].item() == 5
+    actions = []
+    for _ in range(6):
+        action, bumps = c_low(phi, heading_of(1), floor, no_bump, bumps)
+        actions.append(action.item())
+    # Five FORWARD steps along sector 1, then sector 0 is free again and it turns back.
+    assert actions == [Action.FORWARD] * 5 + [Action.TURN_RIGHT] and not bumps.any()
+    with pytest.raises(ValueError, match=r"expected bumps \(1, 24\)"):
+        c_low(phi, heading_of(0), floor, no_bump, bumps[:, :12])

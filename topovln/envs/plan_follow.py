@@ -11,8 +11,9 @@ Each episode is one task, drawn with ``PlanFollowConfig.task_probs``:
 
 The controller sees the plan's node panoramas ``("plan", "pano")`` (float32 [Kmax, H, W, 4],
 RGB / 255 and depth / ``depth_scale``, zero beyond ``("plan", "length")``) and carries its state
-``("plan", "k")`` (the subgoal index, 1 at reset) and ``("ctrl", "phi_prev")`` (-1 at reset),
-which the env declares in its observation and state specs and copies from each step's input.
+``("plan", "k")`` (the subgoal index, 1 at reset) and ``("ctrl", ...)`` (`keys.CONTROLLER_STATE`:
+phi_prev -1 and bumps 0 at reset), which the env declares in its observation and state specs and
+copies from each step's input.
 
 Privileged entries (never a policy input):
 
@@ -60,6 +61,11 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 
 from topovln import keys
+from topovln.envs.controller_state import (
+    carry_controller_state,
+    controller_state_spec,
+    reset_controller_state,
+)
 from topovln.envs.motion import MotionStats
 from topovln.envs.nav import NavEnv, NavEnvConfig
 from topovln.envs.plan_expert import PlanExpert
@@ -247,7 +253,7 @@ class PlanFollowEnv(NavEnv):
         self.episode: _Episode | None = None
         self._episodes = 0
         self._k = 1
-        self._phi_prev = -1
+        self._ctrl = reset_controller_state()
         self._prev_xy = (0.0, 0.0)
 
     # --- specs ---------------------------------------------------------------------------------
@@ -269,7 +275,7 @@ class PlanFollowEnv(NavEnv):
                 length=int1(),
                 k=int1(),
             ),
-            "ctrl": Composite(phi_prev=int1()),
+            "ctrl": controller_state_spec(),
             "expert": Composite(
                 phi=scalar(torch.int64),
                 rho=scalar(),
@@ -292,7 +298,7 @@ class PlanFollowEnv(NavEnv):
         # The controller state is an input too: the policy writes it, the env carries it.
         self.state_spec = Composite(
             plan=Composite(k=Unbounded(shape=(1,), dtype=torch.int64)),
-            ctrl=Composite(phi_prev=Unbounded(shape=(1,), dtype=torch.int64)),
+            ctrl=controller_state_spec(),
         )
 
     # --- tasks ---------------------------------------------------------------------------------
@@ -317,7 +323,7 @@ class PlanFollowEnv(NavEnv):
         self.expert.reset(positions)
         self.motion.reset()
         self._episodes += 1
-        self._k, self._phi_prev = 1, -1
+        self._k, self._ctrl = 1, reset_controller_state()
         start = self.grid.snap(positions[0])
         self._prev_xy = (float(start[0]), float(start[1]))
         distance = self.grid.geodesic_distance(start, positions[-1])
@@ -375,9 +381,7 @@ class PlanFollowEnv(NavEnv):
                 )
             self._count_premature(k)
             self._k = k
-        phi_prev = tensordict.get(keys.CTRL_PHI_PREV, None)
-        if phi_prev is not None:
-            self._phi_prev = int(phi_prev.reshape(-1)[0])
+        carry_controller_state(tensordict, self._ctrl)
         self._prev_xy = (self.state.x, self.state.y)
         return super()._step(tensordict)
 
@@ -418,7 +422,7 @@ class PlanFollowEnv(NavEnv):
 
         return {
             "plan": {"pano": ep.pano, "length": int1(ep.length), "k": int1(self._k)},
-            "ctrl": {"phi_prev": int1(self._phi_prev)},
+            "ctrl": dict(self._ctrl),
             "expert": {
                 "phi": torch.tensor(phi, dtype=torch.int64),
                 "rho": torch.tensor(rho, dtype=torch.float32),

@@ -14,10 +14,11 @@ observations: a policy gathers those of its plan from a ``NodePanoramaBank`` of 
 store by ``("map", "id")`` (``DatasetMaps.panorama_bank``), instead of the env copying every
 node's panorama at every step.
 
-The plan state ``("plan", "nodes" | "length" | "k")`` and ``("ctrl", "phi_prev")`` is the
-policy's: the env declares it in its state spec, starts it empty (length 0: not planned yet;
-k 1; phi_prev -1) and copies it from each step's input, so a planner that runs once per episode
-and a controller that advances along the plan both find their state in the next step.
+The plan state ``("plan", "nodes" | "length" | "k")`` and the controller's ``("ctrl", ...)``
+(`keys.CONTROLLER_STATE`) are the policy's: the env declares them in its state spec, starts them
+empty (length 0: not planned yet; k 1; the controller's reset values) and copies them from each
+step's input, so a planner that runs once per episode and a controller that advances along the
+plan both find their state in the next step.
 
 Privileged (metrics and oracles only, never a policy input): ``("state", ...)``,
 ``("task", ...)`` (scene, goal, the episode's ground-truth node path ``gt_nodes``, its index in
@@ -56,6 +57,11 @@ from topovln import keys
 from topovln.data.config import DatasetConfig
 from topovln.data.episode import Episode
 from topovln.data.source import DatasetMaps
+from topovln.envs.controller_state import (
+    carry_controller_state,
+    controller_state_spec,
+    reset_controller_state,
+)
 from topovln.envs.motion import MOTION_METRICS, MotionStats
 from topovln.envs.nav import NavEnv, NavEnvConfig
 from topovln.envs.plan_expert import PlanExpert
@@ -193,6 +199,7 @@ class VLNEnv(NavEnv):
         self._index = 0
         self._distance = 0.0
         self._plan = self._empty_plan()
+        self._ctrl = reset_controller_state()
         self._expert_plan: tuple[int, ...] | None = None
         self._prev_xy = (0.0, 0.0)
 
@@ -309,7 +316,7 @@ class VLNEnv(NavEnv):
             ),
             "instr": Composite(tokens=spec(length), mask=spec(length, dtype=torch.bool)),
             "plan": Composite(start=spec(), **self._plan_specs()),
-            "ctrl": Composite(phi_prev=spec(1)),
+            "ctrl": controller_state_spec(),
             keys.EPISODE_ID: spec(1),
             "task": Composite(
                 scene=spec(1),
@@ -335,7 +342,7 @@ class VLNEnv(NavEnv):
         # The plan and controller state are inputs too: the policy writes them, the env carries.
         self.state_spec = Composite(
             plan=Composite(self._plan_specs()),
-            ctrl=Composite(phi_prev=Unbounded(shape=(1,), dtype=torch.int64)),
+            ctrl=controller_state_spec(),
         )
 
     def _empty_plan(self) -> dict[str, torch.Tensor]:
@@ -343,7 +350,6 @@ class VLNEnv(NavEnv):
             "nodes": torch.full((self.vln_config.max_plan_nodes,), -1, dtype=torch.int64),
             "length": torch.zeros(1, dtype=torch.int64),
             "k": torch.ones(1, dtype=torch.int64),
-            "phi_prev": torch.full((1,), -1, dtype=torch.int64),
         }
 
     # --- episodes ------------------------------------------------------------------------------
@@ -362,6 +368,7 @@ class VLNEnv(NavEnv):
         self._episode_keys = self._episode_tensors(ep)
         self._use_house(self.source.house(ep.scene_id))
         self._plan = self._empty_plan()
+        self._ctrl = reset_controller_state()
         self._expert_plan = None
         self.motion.reset()
         state = self._checked_pose(np.asarray(ep.start_position), ep.start_heading)
@@ -375,11 +382,11 @@ class VLNEnv(NavEnv):
             ("nodes", keys.PLAN_NODES),
             ("length", keys.PLAN_LENGTH),
             ("k", keys.PLAN_K),
-            ("phi_prev", keys.CTRL_PHI_PREV),
         ):
             value = tensordict.get(key, None)
             if value is not None:
                 self._plan[name] = value.reshape(self._plan[name].shape).to(torch.int64).clone()
+        carry_controller_state(tensordict, self._ctrl)
         raw = tensordict.get(keys.ACTION)
         if raw.numel() == 1 and int(raw.reshape(-1)[0]) == ACTION_EXPERT:
             tensordict = tensordict.clone(recurse=False)
@@ -470,7 +477,7 @@ class VLNEnv(NavEnv):
                 "length": plan["length"],
                 "k": plan["k"],
             },
-            "ctrl": {"phi_prev": plan["phi_prev"]},
+            "ctrl": dict(self._ctrl),
             keys.EPISODE_ID: fixed[keys.EPISODE_ID],
             "task": {
                 "scene": int1(self.house.seed),

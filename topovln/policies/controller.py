@@ -8,14 +8,16 @@ One call is one env step for every env of the batch ([B] or [B, T] leading dims)
    acts on no such step; re-running keeps one action per env step), at most
    ``config.max_advances`` times. k == length means the plan is finished.
 2. ``StubbornnessBias`` with ``("ctrl", "phi_prev")``.
-3. C_low -> ``"action"`` (one that ``reads_depth`` also reads the observation's depth).
+3. C_low -> ``"action"`` (also reading and writing the keys its ``reads`` / ``writes`` name: the
+   clearance C_low reads the depth, the remembering one its ``("ctrl", "bumps")`` too).
 4. ``PlanFinisher``: STOP where the plan is finished; writes the new ``("ctrl", "phi_prev")``.
 
 State: the policy reads ``("plan", "k")`` (current subgoal index into the plan, 1 at reset) and
-``("ctrl", "phi_prev")`` (argmax of the last biased phi, -1 at reset) and writes the new values
-back to the same keys. Carrying them to the next step is the env's part: it declares both
-(int64, shape [1] per env) in its observation spec and state spec, sets them at reset, and copies
-them from the input tensordict into its ``"next"`` output. An env that does not can be wrapped in
+`keys.CONTROLLER_STATE`: ``("ctrl", "phi_prev")`` (argmax of the last biased phi, -1 at reset)
+and ``("ctrl", "bumps")`` (C_low's memory of collisions, 0 at reset), and writes the new values
+back to the same keys. Carrying them to the next step is the env's part: it declares them
+(int64) in its observation spec and state spec, sets them at reset, and copies them from the
+input tensordict into its ``"next"`` output. An env that does not can be wrapped in
 ``TransformedEnv(env, controller_state_primer())``, which does exactly that (a ``Collector`` built
 with ``auto_register_policy_transforms=True`` adds it by itself).
 
@@ -43,6 +45,7 @@ from torchrl.envs.transforms import TensorDictPrimer
 from topovln.envs.nav import NavEnvConfig
 from topovln.keys import (
     ACTION,
+    CONTROLLER_STATE,
     CTRL_PHI_BIASED,
     CTRL_PHI_LOGITS,
     CTRL_PHI_PREV,
@@ -67,13 +70,12 @@ from topovln.world.geometry import N_SECTORS
 
 
 def controller_state_primer() -> TensorDictPrimer:
-    """Declares and carries the controller state: k = 1, phi_prev = -1 at reset, then copied."""
+    """Declares and carries the controller state: k = 1 and `CONTROLLER_STATE`'s values at
+    reset, then copied."""
+    state = {PLAN_K: ((1,), 1), **CONTROLLER_STATE}
     return TensorDictPrimer(
-        {
-            PLAN_K: Unbounded(shape=(1,), dtype=torch.int64),
-            CTRL_PHI_PREV: Unbounded(shape=(1,), dtype=torch.int64),
-        },
-        default_value={PLAN_K: 1, CTRL_PHI_PREV: -1},
+        {key: Unbounded(shape=shape, dtype=torch.int64) for key, (shape, _) in state.items()},
+        default_value={key: fill for key, (_, fill) in state.items()},
         expand_specs=True,
     )
 
@@ -222,9 +224,8 @@ def build_controller_policy(
         ),
         TensorDictModule(
             c_low,
-            in_keys=[CTRL_PHI_BIASED, OBS_HEADING]
-            + ([OBS_DEPTH] if getattr(c_low, "reads_depth", False) else []),
-            out_keys=[ACTION],
+            in_keys=[CTRL_PHI_BIASED, OBS_HEADING, *c_low.reads],
+            out_keys=[ACTION, *c_low.writes],
         ),
         TensorDictModule(
             PlanFinisher(action_shape),

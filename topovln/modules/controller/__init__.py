@@ -9,6 +9,7 @@ from topovln.modules.controller.loss import ControllerLoss, rotate_panoramas, ro
 from topovln.modules.controller.low_level import (
     LOW_LEVEL_CONTROLLERS,
     ClearanceController,
+    ClearanceMemoryController,
     FacingController,
     LowLevelController,
     build_low_level,
@@ -19,6 +20,7 @@ __all__ = [
     "LOW_LEVEL_CONTROLLERS",
     "PRESETS",
     "ClearanceController",
+    "ClearanceMemoryController",
     "ControllerConfig",
     "ControllerLoss",
     "FacingController",

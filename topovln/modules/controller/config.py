@@ -68,8 +68,9 @@ class ControllerConfig:
     localisation_threshold: float = 0.5
     # Subgoals consumed at most per env step (each one re-evaluates C_high in the same step).
     max_advances: int = 2
-    # Registry name of the low-level controller C_low: "facing" (the paper's) or "clearance"
-    # (the same rule over the sectors the depth panorama shows free; low_level.py).
+    # Registry name of the low-level controller C_low: "facing" (the paper's), "clearance"
+    # (the same rule over the sectors the depth panorama shows free) or "clearance_memory"
+    # (clearance that also keeps off the sectors it bumped into lately); low_level.py.
     low_level: str = "facing"
     # Clearance C_low only: metres of straight path that must be free before a FORWARD (a 0.25 m
     # step plus a margin for the navigation grid's 5 cm cells).
@@ -80,6 +81,10 @@ class ControllerConfig:
     camera_height: float = 1.25
     # Clearance C_low only: elevation span of the panorama rows, degrees (sim.PanoramaConfig's).
     vertical_fov_deg: float = 90.0
+    # Clearance-memory C_low only: FORWARD steps a sector stays blocked after a FORWARD in it
+    # collided. What is lower than the camera hides below the panorama within camera_height /
+    # tan(vfov / 2) = 1.25 m of the default rig: 5 steps of 0.25 m.
+    bump_memory: int = 5
     # Weight of the direction cross-entropy in the loss (the paper uses 0.5).
     phi_loss_weight: float = 0.5
     # Weight of the distance MSE in the loss (the paper uses 0.5).
@@ -93,7 +98,14 @@ class ControllerConfig:
     rotation_ensemble: int = 1
 
     def __post_init__(self) -> None:
-        for name in ("pano_height", "pano_width", "embed_dim", "max_advances", "seed"):
+        for name in (
+            "pano_height",
+            "pano_width",
+            "embed_dim",
+            "max_advances",
+            "seed",
+            "bump_memory",
+        ):
             value = getattr(self, name)
             low = 0 if name in ("max_advances", "seed") else 1
             if not _is_int(value) or value < low:

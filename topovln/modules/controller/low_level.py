@@ -2,9 +2,10 @@
 
 A recipe names the implementation (`ControllerConfig.low_level`); `build_low_level` turns the
 config into a module. Every implementation reads ``phi_biased`` [..., 24] and ``heading``
-[..., 1] (radians), one that sets ``reads_depth`` also the observation's depth panorama
-[..., H, W, 1] (metres), and returns one int64 action per env, shape [...] (VLN-CE ids,
-`sim.kinematics.Action`).
+[..., 1] (radians), then the tensordict keys its ``reads`` names (the clearance C_low: the
+observation's depth panorama [..., H, W, 1], metres), and returns one int64 action per env,
+shape [...] (VLN-CE ids, `sim.kinematics.Action`), then the keys its ``writes`` names (carried
+state, declared in `keys.CONTROLLER_STATE`).
 
 Example:
     >>> c_low = build_low_level(ControllerConfig.preset("cpu"))
@@ -18,8 +19,10 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 import torch
+from tensordict.utils import NestedKey
 from torch import nn
 
+from topovln.keys import COLLISION, CTRL_BUMPS, OBS_DEPTH
 from topovln.modules.controller.sectors import sector_distance, sector_offset, yaw_to_sector
 from topovln.sim.kinematics import Action
 from topovln.world.geometry import N_SECTORS, SECTOR_RAD, column_yaw, row_elevation
@@ -29,10 +32,12 @@ if TYPE_CHECKING:
 
 
 class LowLevelController(nn.Module):
-    """Interface of C_low: ``forward(phi_biased [..., 24], heading [..., 1]) -> action [...]``,
-    with ``depth`` [..., H, W, 1] as a third argument where ``reads_depth``."""
+    """Interface of C_low: ``forward(phi_biased [..., 24], heading [..., 1], *reads) -> action
+    [...]`` (``(action, *writes)`` where it ``writes`` state)."""
 
-    reads_depth: ClassVar[bool] = False
+    # Tensordict keys read after (phi_biased, heading) and written after the action.
+    reads: ClassVar[tuple[NestedKey, ...]] = ()
+    writes: ClassVar[tuple[NestedKey, ...]] = ()
 
     @classmethod
     def from_config(cls, config: ControllerConfig) -> LowLevelController:
@@ -73,28 +78,29 @@ class FacingController(LowLevelController):
 class ClearanceController(LowLevelController):
     """The paper's rule, steering round what its depth shows in the way: no walking into walls.
 
-    The paper's C_low walks towards argmax(phi') whatever lies there, and leaves room for "more
-    sophisticated robot-specific controllers" (appendix, C_low). This one keeps the rule where
-    argmax(phi')'s straight path is free; where it is not, it heads for the free sector nearest
-    to it (as the vector field histogram of Borenstein and Koren, 1991, picks the free direction
-    nearest the target), the side with the larger phi' where two are as near; all blocked:
-    argmax(phi') as before. Free is judged from the current depth panorama alone (no memory):
-    every pixel at or below the horizon becomes a point of the floor plan, at horizontal range
-    depth * cos(elevation) in its column's world direction; sector s is blocked when a point
-    lies ahead of the agent along s's centre direction, within ``clearance + body_radius``, and
-    nearer than ``body_radius`` to that line (the swept body of a ``clearance`` metre step).
+        The paper's C_low walks towards argmax(phi') whatever lies there, and leaves room for "more
+        sophisticated robot-specific controllers" (appendix, C_low). This one keeps the rule where
+        argmax(phi')'s straight path is free; where it is not, it heads for the free sector nearest
+        to it (as the vector field histogram of Borenstein and Koren, 1991, picks the free direction
+        nearest the target), the side with the larger phi' where two are as near; all blocked:
+        argmax(phi') as before. Free is judged from the current depth panorama alone (no memory;
+    `ClearanceMemoryController` adds one):
+        every pixel at or below the horizon becomes a point of the floor plan, at horizontal range
+        depth * cos(elevation) in its column's world direction; sector s is blocked when a point
+        lies ahead of the agent along s's centre direction, within ``clearance + body_radius``, and
+        nearer than ``body_radius`` to that line (the swept body of a ``clearance`` metre step).
 
-    The floor never counts: below the horizon it is first seen at ``camera_height /
-    tan(vfov / 2)`` (1.25 m for the sim's default rig), beyond any point that can block (checked
-    here). Obstacles lower than the camera and nearer than that are below the field of view: it
-    cannot see them (nor can C_high).
+        The floor never counts: below the horizon it is first seen at ``camera_height /
+        tan(vfov / 2)`` (1.25 m for the sim's default rig), beyond any point that can block (checked
+        here). Obstacles lower than the camera and nearer than that are below the field of view: it
+        cannot see them (nor can C_high).
 
-    Example:
-        >>> c_low = ClearanceController(vertical_fov_deg=90.0, camera_height=1.25)
-        >>> action = c_low(phi_biased, heading, depth)  # depth [..., H, W, 1], world-aligned
+        Example:
+            >>> c_low = ClearanceController(vertical_fov_deg=90.0, camera_height=1.25)
+            >>> action = c_low(phi_biased, heading, depth)  # depth [..., H, W, 1], world-aligned
     """
 
-    reads_depth = True
+    reads = (OBS_DEPTH,)
 
     def __init__(
         self,
@@ -159,13 +165,23 @@ class ClearanceController(LowLevelController):
     def forward(
         self, phi_biased: torch.Tensor, heading: torch.Tensor, depth: torch.Tensor
     ) -> torch.Tensor:
-        _check_inputs("ClearanceController", phi_biased, heading)
+        _check_inputs(type(self).__name__, phi_biased, heading)
+        return self.steer(phi_biased, heading, self._blocked_like(depth, phi_biased))
+
+    def _blocked_like(self, depth: torch.Tensor, phi_biased: torch.Tensor) -> torch.Tensor:
         blocked = self.blocked(depth)
         if blocked.shape != phi_biased.shape:
             raise ValueError(
-                f"ClearanceController: depth {tuple(depth.shape)} does not match phi_biased "
+                f"{type(self).__name__}: depth {tuple(depth.shape)} does not match phi_biased "
                 f"{tuple(phi_biased.shape)} (one panorama per env)"
             )
+        return blocked
+
+    @staticmethod
+    def steer(
+        phi_biased: torch.Tensor, heading: torch.Tensor, blocked: torch.Tensor
+    ) -> torch.Tensor:
+        """The action towards argmax(phi_biased), or the nearest sector not ``blocked``."""
         wanted = phi_biased.argmax(-1, keepdim=True)
         sectors = torch.arange(N_SECTORS, device=phi_biased.device)
         # Nearest first; phi' (a distribution, in [0, 1]) only orders sectors equally near.
@@ -175,9 +191,77 @@ class ClearanceController(LowLevelController):
         return face_and_walk(target, heading)
 
 
+class ClearanceMemoryController(ClearanceController):
+    """The clearance C_low that also keeps off where it bumped: what the depth cannot show.
+
+    Furniture lower than the camera (beds, coffee tables) leaves the panorama's view within
+    1.25 m, so the clearance rule walks into it again and again while C_high points past it
+    (Table 2's stuck episodes: 139-261 collisions in 300 steps). Here a FORWARD that collided
+    (the observation's ``collision``) blocks the heading's sector for the next ``memory``
+    FORWARD steps (``("ctrl", "bumps")``, a countdown per sector carried by the env), on top of
+    what the depth shows; the clearance rule then walks round. Turning does not count down: the
+    obstacle is still there until the agent has moved.
+
+    Example:
+        >>> c_low = ClearanceMemoryController(memory=5)
+        >>> action, bumps = c_low(phi_biased, heading, depth, collision, bumps)
+    """
+
+    reads = (OBS_DEPTH, COLLISION, CTRL_BUMPS)
+    writes = (CTRL_BUMPS,)
+
+    def __init__(
+        self,
+        vertical_fov_deg: float = 90.0,
+        camera_height: float = 1.25,
+        body_radius: float = 0.18,
+        clearance: float = 0.3,
+        memory: int = 5,
+    ):
+        super().__init__(vertical_fov_deg, camera_height, body_radius, clearance)
+        if not memory >= 1:
+            raise ValueError(f"ClearanceMemoryController: memory={memory!r} must be >= 1")
+        self.memory = memory
+
+    @classmethod
+    def from_config(cls, config: ControllerConfig) -> ClearanceMemoryController:
+        return cls(
+            config.vertical_fov_deg,
+            config.camera_height,
+            config.body_radius,
+            config.clearance,
+            config.bump_memory,
+        )
+
+    def forward(
+        self,
+        phi_biased: torch.Tensor,
+        heading: torch.Tensor,
+        depth: torch.Tensor,
+        collision: torch.Tensor,
+        bumps: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        _check_inputs("ClearanceMemoryController", phi_biased, heading)
+        if bumps.shape != phi_biased.shape or collision.shape != heading.shape:
+            raise ValueError(
+                f"ClearanceMemoryController: expected bumps {tuple(phi_biased.shape)} and "
+                f"collision {tuple(heading.shape)}, got {tuple(bumps.shape)} and "
+                f"{tuple(collision.shape)}"
+            )
+        sectors = torch.arange(N_SECTORS, device=bumps.device)
+        facing = sectors == yaw_to_sector(heading).to(bumps.device)  # [..., 24]
+        bumps = torch.where(collision.bool() & facing, self.memory, bumps)
+        action = self.steer(
+            phi_biased, heading, self._blocked_like(depth, phi_biased) | (bumps > 0)
+        )
+        walked = (action == Action.FORWARD).unsqueeze(-1)
+        return action, torch.where(walked, (bumps - 1).clamp(min=0), bumps)
+
+
 LOW_LEVEL_CONTROLLERS: dict[str, type[LowLevelController]] = {
     "facing": FacingController,
     "clearance": ClearanceController,
+    "clearance_memory": ClearanceMemoryController,
 }
 
 
