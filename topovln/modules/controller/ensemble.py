@@ -5,9 +5,10 @@ move the answer from sector ``phi`` to ``phi - k`` (the training augmentation te
 that). A flattening encoder is only approximately equivariant; averaging the log-probabilities of
 ``R`` evenly spaced rotations, each rolled back, makes the direction estimate equivariant to those
 rotations and less noisy (rho, which does not depend on the orientation, is averaged). Not in the
-paper; costs ``R`` C_high passes per step. Measured on 793 expert frames of unseen houses with a
-cpu-preset DAgger controller: phi accuracy 0.31 -> 0.36 and within one sector 0.72 -> 0.77 with
-R = 24.
+paper; costs ``R`` C_high passes per step, one after another (one batched pass of R x N inputs
+changes the outputs' last bits and, on the CPU, was no faster beyond N = 1). What it gains is
+measured by ``controller_eval``'s ``sector_samples`` (the README: "Averaging C_high over
+rotations").
 
 Example:
     >>> ensemble = RotationEnsemble(c_high, rotations=8)
