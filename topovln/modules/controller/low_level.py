@@ -130,9 +130,13 @@ class ClearanceController(LowLevelController):
 
     @classmethod
     def from_config(cls, config: ControllerConfig) -> ClearanceController:
-        return cls(
-            config.vertical_fov_deg, config.camera_height, config.body_radius, config.clearance
-        )
+        return cls(**cls.geometry(config))
+
+    @staticmethod
+    def geometry(config: ControllerConfig) -> dict[str, float]:
+        """The constructor's rig and step arguments from ``config``."""
+        names = ("vertical_fov_deg", "camera_height", "body_radius", "clearance")
+        return {name: getattr(config, name) for name in names}
 
     def blocked(self, depth: torch.Tensor) -> torch.Tensor:
         """Sectors whose straight path is not free: bool [..., 24] from depth [..., H, W, 1]."""
@@ -210,28 +214,16 @@ class ClearanceMemoryController(ClearanceController):
     reads = (OBS_DEPTH, COLLISION, CTRL_BUMPS)
     writes = (CTRL_BUMPS,)
 
-    def __init__(
-        self,
-        vertical_fov_deg: float = 90.0,
-        camera_height: float = 1.25,
-        body_radius: float = 0.18,
-        clearance: float = 0.3,
-        memory: int = 5,
-    ):
-        super().__init__(vertical_fov_deg, camera_height, body_radius, clearance)
+    def __init__(self, memory: int = 5, **geometry: float):
+        """``geometry``: `ClearanceController`'s arguments."""
+        super().__init__(**geometry)
         if not memory >= 1:
             raise ValueError(f"ClearanceMemoryController: memory={memory!r} must be >= 1")
         self.memory = memory
 
     @classmethod
     def from_config(cls, config: ControllerConfig) -> ClearanceMemoryController:
-        return cls(
-            config.vertical_fov_deg,
-            config.camera_height,
-            config.body_radius,
-            config.clearance,
-            config.bump_memory,
-        )
+        return cls(config.bump_memory, **cls.geometry(config))
 
     def forward(
         self,
