@@ -18,6 +18,7 @@ from topovln.evaluate.controller import (
     ControllerEvalConfig,
     controller_policy,
     evaluate_controller,
+    failure_kind,
     results_table,
     setting_name,
     summarize,
@@ -35,11 +36,13 @@ def result(
     path: float = 4.0,
     stopped: bool = True,
     distance: float = 0.0,
+    collisions: float = 0.0,
 ) -> EpisodeResult:
     metrics = dict.fromkeys(METRICS, 0.0)
     metrics.update(
         success=float(success),
         steps=steps,
+        collisions=collisions,
         path_length=path,
         shortest_path=2.0,
         nodes_reached=2.0,
@@ -89,17 +92,23 @@ def test_rows_and_table_follow_the_paper_layout():
 def test_rows_say_where_the_failures_end():
     episodes = [
         result(0, True, distance=0.5),
-        result(0, False, stopped=False, distance=3.0),
-        result(0, False, distance=1.0),
+        result(0, False, stopped=False, distance=3.0, steps=300, collisions=99),
+        result(0, False, stopped=False, distance=5.0, steps=300, collisions=100),
+        result(0, False, distance=1.0, collisions=10),
         result(1, True),
     ]
     pointgoal, ag = summarize(episodes, "unbiased", "unseen")
-    assert pointgoal["stopped"] == pytest.approx(2 / 3)
-    assert pointgoal["failures_stopped"] == 0.5
-    assert pointgoal["failures_distance_to_goal"] == pytest.approx(2.0)
-    assert pointgoal["distance_to_goal"] == pytest.approx(4.5 / 3)
+    assert pointgoal["stopped"] == pytest.approx(2 / 4)
+    # a STOP is a STOP however much it collided; a third of the steps colliding is stuck
+    assert [failure_kind(r) for r in episodes[1:4]] == ["lost", "stuck", "stopped"]
+    assert pointgoal["failures_stopped"] == pytest.approx(1 / 3)
+    assert pointgoal["failures_stuck"] == pytest.approx(1 / 3)
+    assert pointgoal["failures_lost"] == pytest.approx(1 / 3)
+    assert pointgoal["failures_distance_to_goal"] == pytest.approx(3.0)
+    assert pointgoal["distance_to_goal"] == pytest.approx(9.5 / 4)
     assert ag["stopped"] == 1.0
     assert ag["failures_stopped"] is None and ag["failures_distance_to_goal"] is None
+    assert ag["failures_stuck"] is None and ag["failures_lost"] is None
 
 
 @pytest.fixture(scope="module")

@@ -13,15 +13,17 @@ diagnostics ``oscillations``, ``reversals``, ``premature_advances``, ``collision
 ``path_length``, ``distance_to_goal``, ``shortest_path`` (of the task) and ``progress`` (plan
 nodes reached / nodes after the start); ``stopped``, the share of episodes ended by STOP (the
 rest ran into the step limit), and where the failures end: ``failures_stopped`` (the share of
-failed episodes ended by STOP) and ``failures_distance_to_goal`` (their mean distance to the
-final node), null without failures), ``episode_results.json`` (one row per episode: ``setting``,
-``split``, ``scene``, ``map``, ``episode``, ``stopped``, ``plan_length`` and its metrics; the
-same (scene, map, episode) in two settings or runs with one seed is the same task, so they
-compare pair by pair: :mod:`topovln.evaluate.compare`), ``table.md`` (Table 2's layout: success
-in percent, seen / unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and
-panoramas with the chosen direction). With ``sector_samples``, ``sectors.json`` scores C_high
-alone on fresh expert samples of each split (sector accuracy, within one sector, distance
-error).
+failed episodes ended by STOP), ``failures_stuck`` (ran into the step limit having collided on
+at least ``STUCK_COLLISION_SHARE`` of their steps: pressed against what the C_low does not see),
+``failures_lost`` (the rest: ran into the step limit moving freely) and
+``failures_distance_to_goal`` (their mean distance to the final node), null without failures),
+``episode_results.json`` (one row per episode: ``setting``, ``split``, ``scene``, ``map``,
+``episode``, ``stopped``, ``plan_length`` and its metrics; the same (scene, map, episode) in two
+settings or runs with one seed is the same task, so they compare pair by pair:
+:mod:`topovln.evaluate.compare`), ``table.md`` (Table 2's layout: success in percent, seen /
+unseen) and ``episodes/*.png`` (top-down trajectory over the plan, and panoramas with the chosen
+direction). With ``sector_samples``, ``sectors.json`` scores C_high alone on fresh expert
+samples of each split (sector accuracy, within one sector, distance error).
 
 Example:
     >>> cfg = ControllerEvalConfig(checkpoint="runs/controller_dagger-.../controller.pt")
@@ -287,6 +289,20 @@ def controller_policy(
     return TensorDictSequential(localise, directions, *list(policy)[1:])
 
 
+# A failure that collided on this share of its steps was pressed against an obstacle, not lost:
+# Table 2's stuck episodes collide on 46-87% of their 300 steps, the lost ones on at most 20%.
+STUCK_COLLISION_SHARE = 1 / 3
+
+
+def failure_kind(result: EpisodeResult) -> Literal["stopped", "stuck", "lost"]:
+    """How a failed episode ended: a STOP away from the goal, stuck against an
+    obstacle at the step limit, or lost (the step limit, moving freely)."""
+    if result.stopped:
+        return "stopped"
+    steps = max(result.metrics["steps"], 1.0)
+    return "stuck" if result.metrics["collisions"] >= STUCK_COLLISION_SHARE * steps else "lost"
+
+
 def summarize(results: list[EpisodeResult], setting: str, split: str) -> list[dict[str, Any]]:
     """One row per task kind present in ``results``."""
     rows = []
@@ -321,9 +337,9 @@ def summarize(results: list[EpisodeResult], setting: str, split: str) -> list[di
         row.update({name: float(np.mean([r.metrics[name] for r in sel])) for name in DIAGNOSTICS})
         failures = [r for r in sel if not r.metrics["success"]]
         row["stopped"] = float(np.mean([r.stopped for r in sel]))
-        row["failures_stopped"] = (
-            float(np.mean([r.stopped for r in failures])) if failures else None
-        )
+        kinds = [failure_kind(r) for r in failures]
+        for name in ("stopped", "stuck", "lost"):
+            row[f"failures_{name}"] = kinds.count(name) / len(kinds) if kinds else None
         row["failures_distance_to_goal"] = (
             float(np.mean([r.metrics["distance_to_goal"] for r in failures])) if failures else None
         )
