@@ -78,26 +78,26 @@ class FacingController(LowLevelController):
 class ClearanceController(LowLevelController):
     """The paper's rule, steering round what its depth shows in the way: no walking into walls.
 
-        The paper's C_low walks towards argmax(phi') whatever lies there, and leaves room for "more
-        sophisticated robot-specific controllers" (appendix, C_low). This one keeps the rule where
-        argmax(phi')'s straight path is free; where it is not, it heads for the free sector nearest
-        to it (as the vector field histogram of Borenstein and Koren, 1991, picks the free direction
-        nearest the target), the side with the larger phi' where two are as near; all blocked:
-        argmax(phi') as before. Free is judged from the current depth panorama alone (no memory;
-    `ClearanceMemoryController` adds one):
-        every pixel at or below the horizon becomes a point of the floor plan, at horizontal range
-        depth * cos(elevation) in its column's world direction; sector s is blocked when a point
-        lies ahead of the agent along s's centre direction, within ``clearance + body_radius``, and
-        nearer than ``body_radius`` to that line (the swept body of a ``clearance`` metre step).
+    The paper's C_low walks towards argmax(phi') whatever lies there, and leaves room for "more
+    sophisticated robot-specific controllers" (appendix, C_low). This one keeps the rule where
+    argmax(phi')'s straight path is free; where it is not, it heads for the free sector nearest
+    to it (as the vector field histogram of Borenstein and Koren, 1991, picks the free direction
+    nearest the target), the side with the larger phi' where two are as near; all blocked:
+    argmax(phi') as before. Free is judged from the current depth panorama alone (no memory;
+    `ClearanceMemoryController` adds one): every pixel at or below the horizon becomes a point
+    of the floor plan, at horizontal range depth * cos(elevation) in its column's world
+    direction; sector s is blocked when a point lies ahead of the agent along s's centre
+    direction, within ``clearance + body_radius``, and nearer than ``body_radius`` to that line
+    (the swept body of a ``clearance`` metre step).
 
-        The floor never counts: below the horizon it is first seen at ``camera_height /
-        tan(vfov / 2)`` (1.25 m for the sim's default rig), beyond any point that can block (checked
-        here). Obstacles lower than the camera and nearer than that are below the field of view: it
-        cannot see them (nor can C_high).
+    The floor never counts: below the horizon it is first seen at ``camera_height /
+    tan(vfov / 2)`` (1.25 m for the sim's default rig), beyond any point that can block (checked
+    here). Obstacles lower than the camera and nearer than that are below the field of view: it
+    cannot see them (nor can C_high).
 
-        Example:
-            >>> c_low = ClearanceController(vertical_fov_deg=90.0, camera_height=1.25)
-            >>> action = c_low(phi_biased, heading, depth)  # depth [..., H, W, 1], world-aligned
+    Example:
+        >>> c_low = ClearanceController(vertical_fov_deg=90.0, camera_height=1.25)
+        >>> action = c_low(phi_biased, heading, depth)  # depth [..., H, W, 1], world-aligned
     """
 
     reads = (OBS_DEPTH,)
@@ -233,7 +233,7 @@ class ClearanceMemoryController(ClearanceController):
         collision: torch.Tensor,
         bumps: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        _check_inputs("ClearanceMemoryController", phi_biased, heading)
+        _check_inputs(type(self).__name__, phi_biased, heading)
         if bumps.shape != phi_biased.shape or collision.shape != heading.shape:
             raise ValueError(
                 f"ClearanceMemoryController: expected bumps {tuple(phi_biased.shape)} and "
