@@ -76,6 +76,9 @@ def synthetic_views(n: int, seed: int) -> Views:
         ({"pixels_size": (4,)}, "pixels_size"),
         ({"min_object_fraction": 0.0}, "min_object_fraction=0.0"),
         ({"torchvision_arch": "vgg16"}, "torchvision_arch='vgg16'"),
+        ({"encoder_output": "logits"}, "encoder_output=.logits."),
+        ({"dataset_houses": False}, "dataset_houses=False"),
+        ({"encoder_houses": -1}, "encoder_houses=-1"),
     ],
 )
 def test_config_rejects_bad_values(overrides, message):
@@ -244,3 +247,50 @@ def test_semantic_render_labels_a_room_and_its_furniture():
     assert views.rgb.shape == (1, 16, 48, 3) and views.room[0] == ROOM_TYPES.index(room.type)
     seen = {OBJECT_NAMES[j] for j in np.flatnonzero(views.objects[0])}
     assert {f.category for f in house.furniture if f.room == room.id} <= seen
+
+
+def test_label_features_are_the_simulators_labels_and_the_encoders_predictions_share_them(
+    tmp_path,
+):
+    import networkx as nx
+
+    from topovln.world import NavGrid
+
+    house = generate_house(3)
+    grid = NavGrid.from_house(house)
+    g = nx.path_graph(2)
+    for i, room in enumerate(house.rooms[:2]):
+        g.nodes[i]["pos"] = tuple(grid.snap(np.array(room.center)))
+    topo = TopoMap.from_graph(
+        "ag",
+        house.name,
+        g,
+        np.zeros(2, np.int64),
+        np.zeros((2, H, W, 3), np.uint8),
+        np.ones((2, H, W, 1), np.float32),
+    )
+    path = topo.save(tmp_path / "maps" / "ag.npz")
+    cfg = tiny_config(tmp_path, backbone="labels")
+    labels = build_extractor(cfg)
+    feat = map_features(topo, path, labels, cfg.cache_dir, house)
+    assert feat.shape == (2, len(ROOM_TYPES) + len(OBJECT_NAMES)) == (2, labels.dim)
+    for i, room in enumerate(house.rooms[:2]):
+        assert feat[i, : len(ROOM_TYPES)].argmax() == ROOM_TYPES.index(room.type)
+        assert feat[i, : len(ROOM_TYPES)].sum() == 1
+        seen = {OBJECT_NAMES[j] for j in np.flatnonzero(feat[i, len(ROOM_TYPES) :].numpy())}
+        assert {f.category for f in house.furniture if f.room == room.id} <= seen
+    with pytest.raises(ValueError, match="needs its procedural house"):
+        labels.map_node_features(topo)
+    with pytest.raises(ValueError, match="not panoramas"):
+        labels(torch.rand(1, H, W, 4))
+    # The encoder's predicted labels: probabilities in the same layout, another cache key.
+    save_encoder(
+        cfg.encoder_path,
+        pretrain_encoder(replace(cfg, epochs=1), synthetic_views(8, 0), None, seed=0),
+    )
+    predicted = build_extractor(replace(cfg, backbone="pretrained", encoder_output="labels"))
+    embedding = build_extractor(replace(cfg, backbone="pretrained"))
+    out = predicted.map_node_features(topo)
+    assert out.shape == feat.shape and predicted.digest == embedding.digest + "-labels"
+    torch.testing.assert_close(out[:, : len(ROOM_TYPES)].sum(1), torch.ones(2))
+    assert ((out >= 0) & (out <= 1)).all()

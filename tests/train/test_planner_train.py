@@ -17,6 +17,7 @@ from topovln.modules.planner.checkpoint import load_planner, read_planner_checkp
 from topovln.train.planner import PlannerTrainConfig, plan_outcomes, train_planner, warmup_linear
 from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
 from topovln.train.planner_synthetic import synthetic_config, tiny_planner, write_synthetic_dataset
+from topovln.world import scene_id
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +67,25 @@ def test_batches_pad_maps_tokens_and_paths(dataset, train_config):
     assert all(np.array_equal(a, b) for a, b in zip(bucketed, again, strict=True))
     assert data.pad_fraction(bucketed) <= data.pad_fraction(plain)
     assert data.pad_fraction([np.array([0])]) == 0.0
+
+
+def test_label_features_read_each_maps_house(dataset, train_config):
+    from topovln.world.house import ROOM_TYPES
+
+    cfg = train_config(dataset)
+    features = replace(cfg.features, backbone="labels")
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    data = load_planner_data(
+        source, "val_unseen", ("ag",), build_extractor(features), features.cache_dir, 10
+    )
+    for (scene, _), tensors in data.maps.items():
+        topo, house = tensors.topo, source.house(scene)
+        rooms = tensors.node_feat[:, : len(ROOM_TYPES)]
+        for node, room_id in enumerate(topo.rooms):
+            if room_id < 0:
+                assert rooms[node].sum() == 0
+            else:
+                assert rooms[node].argmax() == ROOM_TYPES.index(house.room(room_id).type)
 
 
 def test_discarded_and_too_long_paths_are_skipped_per_kind(dataset):
@@ -292,3 +312,37 @@ def test_encoder_dataset_names_the_dataset_the_node_encoder_belongs_to(
     summary = train_planner(cfg, source, tmp_path / "theirs", seed=0)
     assert given[1] == str(other / "data") == summary["encoder_dataset"]
     assert summary["train_samples"] > 0  # trained on `dataset`'s episodes all the same
+
+
+def test_the_node_encoder_can_pretrain_on_houses_of_its_own(dataset, train_config, tmp_path):
+    from topovln.modules.features import check_pretrained_for
+    from topovln.train.planner import encoder_house_seeds, pretrain_node_encoder, pretrained_on
+
+    cfg = train_config(dataset)
+    features = replace(
+        cfg.features,
+        backbone="pretrained",
+        encoder_path=str(tmp_path / "enc.pt"),
+        **dict(feat_dim=16, conv_channels=(8, 16), conv_kernels=(3, 3), conv_strides=(1, 1)),
+        epochs=1,
+        extra_views_per_house=3,
+        dataset_houses=False,
+        encoder_houses=2,
+    )
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    splits = ("train", "val_unseen", "test")
+    dataset_seeds = {s for split in splits for s in source.config.house_seeds(split)}
+    assert len(set(encoder_house_seeds(source, 2))) == 2
+    assert not set(encoder_house_seeds(source, 2)) & dataset_seeds
+    metrics = pretrain_node_encoder(source, features, seed=0)
+    val_nodes = sum(
+        m.num_nodes
+        for s in source.config.house_seeds("val_unseen")
+        for m in source.maps(scene_id(s)).values()
+    )
+    assert metrics["train_views"] == 2 * 3 and metrics["val_views"] == val_nodes
+    check_pretrained_for(features.encoder_path, features, pretrained_on(source))
+    with pytest.raises(ValueError, match="encoder_houses"):
+        check_pretrained_for(
+            features.encoder_path, replace(features, encoder_houses=3), pretrained_on(source)
+        )

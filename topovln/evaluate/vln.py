@@ -472,7 +472,11 @@ def ensure_node_features(source: DatasetMaps, agent: Agent, kinds: Sequence[str]
     for scene in scenes:
         for kind in kinds:
             map_features(
-                source.maps(scene)[kind], source.map_file(scene, kind), extractor, fcfg.cache_dir
+                source.maps(scene)[kind],
+                source.map_file(scene, kind),
+                extractor,
+                fcfg.cache_dir,
+                source.house(scene) if extractor.reads_house else None,
             )
 
 

@@ -37,6 +37,7 @@ import torch
 from torch import nn
 
 from topovln import distributed
+from topovln.data.config import SPLIT_SEED_OFFSET, SPLIT_SEED_STRIDE
 from topovln.data.files import load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.devices import check_device, make_deterministic, resolve_device
@@ -74,7 +75,7 @@ from topovln.train.planner_data import (
     load_planner_data,
     map_kinds,
 )
-from topovln.world import scene_id
+from topovln.world import generate_house, scene_id
 
 SELECT_CHOICES = ("last", "best")
 
@@ -223,17 +224,26 @@ def first_train_houses(source: DatasetMaps, n: int) -> set[str] | None:
     return set(scenes[:n])
 
 
+def encoder_house_seeds(source: DatasetMaps, n: int) -> tuple[int, ...]:
+    """Seeds of the node encoder's own ``n`` houses: after every split's, so none is the
+    dataset's."""
+    first = source.config.house_seed + len(SPLIT_SEED_OFFSET) * SPLIT_SEED_STRIDE
+    return tuple(first + i for i in range(n))
+
+
 def pretrain_node_encoder(
     source: DatasetMaps, config: FeatureConfig, seed: int, log: Log | None = None
 ) -> dict[str, float]:
-    """Pretrain the node encoder on the dataset's train houses (map nodes + random views) and
-    save it to `config.encoder_path`; val_unseen houses' map nodes are the held-out views."""
+    """Pretrain the node encoder on the dataset's train houses (map nodes + random views; unless
+    ``config.dataset_houses`` is off) and ``config.encoder_houses`` houses of its own (random
+    views), and save it to `config.encoder_path`; val_unseen houses' map nodes are the held-out
+    views."""
     pano = source.config.sim.pano
     rng = np.random.default_rng(seed)
-    train_seeds = source.config.house_seeds("train")
+    train_seeds = source.config.house_seeds("train") if config.dataset_houses else ()
     val_seeds = source.config.house_seeds("val_unseen")
 
-    def views(seeds: tuple[int, ...], extra: int) -> Views | None:
+    def views(seeds: tuple[int, ...], extra: int) -> list[Views]:
         parts = []
         for s in seeds:
             sid = scene_id(s)
@@ -241,11 +251,29 @@ def pretrain_node_encoder(
             parts.append(
                 house_views(source.house(sid), nodes, pano, config.min_object_fraction, extra, rng)
             )
-        return Views.concat(parts) if parts else None
+        return parts
+
+    def own_views(seeds: tuple[int, ...]) -> list[Views]:
+        none = np.zeros((0, 2))
+        return [
+            house_views(
+                generate_house(s, source.config.house),
+                none,
+                pano,
+                config.min_object_fraction,
+                config.extra_views_per_house,
+                rng,
+            )
+            for s in seeds
+        ]
 
     make_deterministic(torch.device("cpu"))  # the encoder pretrains on the CPU
     start = time.perf_counter()
-    train, val = views(train_seeds, config.extra_views_per_house), views(val_seeds, 0)
+    train = Views.concat(
+        views(train_seeds, config.extra_views_per_house)
+        + own_views(encoder_house_seeds(source, config.encoder_houses))
+    )
+    val = Views.concat(parts) if (parts := views(val_seeds, 0)) else None
     render_s = time.perf_counter() - start
     result = pretrain_encoder(config, train, val, seed, log)
     save_encoder(config.encoder_path, result, pretrained_on(source))

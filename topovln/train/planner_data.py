@@ -299,6 +299,12 @@ def load_planner_data(
         topos = source.maps(scene)
         grids[scene] = source.grid(scene)
         for kind in kinds:
-            feat = map_features(topos[kind], source.map_file(scene, kind), extractor, cache_dir)
+            feat = map_features(
+                topos[kind],
+                source.map_file(scene, kind),
+                extractor,
+                cache_dir,
+                source.house(scene) if extractor.reads_house else None,
+            )
             maps[(scene, kind)] = MapTensors.of(topos[kind], feat)
     return PlannerData(samples, maps, grids, skipped)

@@ -6,9 +6,10 @@
 >>> feat = map_features(topo, map_file, extractor, cfg.cache_dir)  # doctest: +SKIP
 """
 
-from topovln.modules.features.cache import extract_node_features, map_features
+from topovln.modules.features.cache import map_features
 from topovln.modules.features.config import BACKBONES, FeatureConfig
 from topovln.modules.features.extractors import (
+    LabelsExtractor,
     NodeFeatureExtractor,
     PixelsExtractor,
     PretrainedExtractor,
@@ -31,6 +32,7 @@ __all__ = [
     "BACKBONES",
     "OBJECT_NAMES",
     "FeatureConfig",
+    "LabelsExtractor",
     "NodeFeatureExtractor",
     "NodeFeatureModule",
     "PanoramaFeatureNet",
@@ -40,7 +42,6 @@ __all__ = [
     "TorchvisionExtractor",
     "Views",
     "build_extractor",
-    "extract_node_features",
     "label_metrics",
     "check_pretrained_for",
     "load_encoder",

@@ -19,9 +19,7 @@ from topovln.io import atomic_path
 from topovln.maps.store import node_feature_path
 from topovln.maps.topomap import TopoMap
 from topovln.modules.features.extractors import NodeFeatureExtractor
-from topovln.modules.features.labels import panorama_tensor
-
-EXTRACT_BATCH = 64
+from topovln.world import House, MeshScene
 
 
 def feature_cache_path(
@@ -34,30 +32,21 @@ def feature_cache_path(
     return node_feature_path(topo, map_file, extractor.digest, cache_dir)
 
 
-def extract_node_features(topo: TopoMap, extractor: NodeFeatureExtractor) -> torch.Tensor:
-    """float32 [N, extractor.dim] features of the map's node panoramas."""
-    out = []
-    for start in range(0, topo.num_nodes, EXTRACT_BATCH):
-        rows = slice(start, start + EXTRACT_BATCH)
-        out.append(
-            extractor(panorama_tensor(topo.rgb[rows], topo.depth[rows], extractor.depth_scale))
-        )
-    return torch.cat(out) if out else torch.zeros(0, extractor.dim)
-
-
 def map_features(
     topo: TopoMap,
     map_file: str | os.PathLike[str],
     extractor: NodeFeatureExtractor,
     cache_dir: str | os.PathLike[str],
+    house: House | MeshScene | None = None,
 ) -> torch.Tensor:
-    """The map's node features [N, dim], read from the cache or computed and cached."""
+    """The map's node features [N, dim], read from the cache or computed and cached; `house`
+    (the map's) is read only by extractors that label nodes from the scene ("labels")."""
     path = feature_cache_path(topo, map_file, extractor, cache_dir)
     if path.is_file():
         feat = np.load(path, allow_pickle=False)
         if feat.shape == (topo.num_nodes, extractor.dim) and feat.dtype == np.float32:
             return torch.from_numpy(feat)
-    feat = extract_node_features(topo, extractor)
+    feat = extractor.map_node_features(topo, house)
     with atomic_path(path) as tmp:
         np.save(tmp, feat.numpy())
     return feat

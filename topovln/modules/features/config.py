@@ -7,7 +7,8 @@ from typing import Any
 
 from topovln.presets import preset_with_overrides
 
-BACKBONES = ("pretrained", "torchvision", "pixels")
+BACKBONES = ("pretrained", "torchvision", "pixels", "labels")
+ENCODER_OUTPUTS = ("embedding", "labels")
 TORCHVISION_ARCHS = ("resnet18", "resnet34", "resnet50", "resnet101", "resnet152")
 
 
@@ -22,7 +23,10 @@ class FeatureConfig:
     "pretrained" (default) is a small circular CNN trained inside topovln on labels the simulator
     gives for free (room type, visible object categories), then frozen; "torchvision" runs an
     ImageNet backbone from a local weights file; "pixels" is the downsampled RGB-D panorama,
-    flattened (a baseline).
+    flattened (a baseline); "labels" is a diagnostic, not a learned feature: the simulator's own
+    labels of each map node (room type one-hot, visible object categories), i.e. perfect
+    recognition, the same in every house (it renders the node's semantics, so it needs the
+    node's house: ``map_features(..., house=...)``).
 
     Example:
         >>> cfg = FeatureConfig.preset("cpu", backbone="pixels")
@@ -30,8 +34,13 @@ class FeatureConfig:
         (4, 12)
     """
 
-    # Which extractor fills ("map", "node_feat"): "pretrained", "torchvision" or "pixels".
+    # Which extractor fills ("map", "node_feat"): "pretrained", "torchvision", "pixels" or
+    # "labels" (the simulator's room and object labels of each node: a diagnostic upper bound).
     backbone: str = "pretrained"
+    # Pretrained encoder: what it hands the planner: "embedding" (its feat_dim-wide layer) or
+    # "labels" (its predicted room-type and object probabilities, the layout of backbone
+    # "labels", so the two differ only by the encoder's recognition errors).
+    encoder_output: str = "embedding"
     # Width of the pretrained encoder's embedding, the node feature ("paper": 1024, the GNN input).
     feat_dim: int = 1024
     # Metres mapped to 1.0 in the depth channel of the encoder input (sim far clip: 15 m).
@@ -56,6 +65,13 @@ class FeatureConfig:
     weight_decay: float = 1e-4
     # Pretraining: random navigable points rendered per training house, besides the map nodes.
     extra_views_per_house: int = 150
+    # Pretraining: whether the dataset's train houses (their map nodes and random points) are
+    # among the views. False: only `encoder_houses` are, so the planners' training houses are as
+    # new to the encoder as unseen ones and their node features carry the same errors.
+    dataset_houses: bool = True
+    # Pretraining: further procedural houses outside the dataset (seeds after every split's),
+    # each rendered at `extra_views_per_house` random navigable points.
+    encoder_houses: int = 0
     # Pretraining: an object category counts as visible when it covers at least this share of
     # the panorama's pixels.
     min_object_fraction: float = 0.002
@@ -74,11 +90,21 @@ class FeatureConfig:
 
         if self.backbone not in BACKBONES:
             raise bad("backbone", f"one of {BACKBONES}")
+        if self.encoder_output not in ENCODER_OUTPUTS:
+            raise bad("encoder_output", f"one of {ENCODER_OUTPUTS}")
         for name in ("feat_dim", "epochs", "batch_size"):
             if not _is_int(getattr(self, name)) or getattr(self, name) < 1:
                 raise bad(name, "an integer >= 1")
-        if not _is_int(self.extra_views_per_house) or self.extra_views_per_house < 0:
-            raise bad("extra_views_per_house", "an integer >= 0")
+        for name in ("extra_views_per_house", "encoder_houses"):
+            if not _is_int(getattr(self, name)) or getattr(self, name) < 0:
+                raise bad(name, "an integer >= 0")
+        if not isinstance(self.dataset_houses, bool):
+            raise bad("dataset_houses", "true or false")
+        if not self.dataset_houses and not (self.encoder_houses and self.extra_views_per_house):
+            raise ValueError(
+                "FeatureConfig.dataset_houses=False: the encoder then pretrains on "
+                "encoder_houses alone; set encoder_houses and extra_views_per_house >= 1"
+            )
         stages = ("conv_channels", "conv_kernels", "conv_strides")
         for name in stages:
             value = getattr(self, name)

@@ -34,6 +34,8 @@ PRETRAIN_FIELDS = (
     "lr",
     "weight_decay",
     "extra_views_per_house",
+    "dataset_houses",
+    "encoder_houses",
     "min_object_fraction",
     "object_loss_weight",
 )
@@ -228,7 +230,8 @@ def check_pretrained_for(
         raise ValueError(
             f"{path}: pretrained on {stored or 'unrecorded views'}, not {trained_on}{again}"
         )
-    done = meta["pretrain_config"]
+    # A setting newer than the file was pretrained at its default.
+    done = {f.name: f.default for f in fields(FeatureConfig)} | meta["pretrain_config"]
     diff = {
         k: (done.get(k), getattr(config, k))
         for k in PRETRAIN_FIELDS
