@@ -269,11 +269,17 @@ def pretrain_node_encoder(
 
     make_deterministic(torch.device("cpu"))  # the encoder pretrains on the CPU
     start = time.perf_counter()
-    train = Views.concat(
-        views(train_seeds, config.extra_views_per_house)
-        + own_views(encoder_house_seeds(source, config.encoder_houses))
+    parts = views(train_seeds, config.extra_views_per_house) + own_views(
+        encoder_house_seeds(source, config.encoder_houses)
     )
-    val = Views.concat(parts) if (parts := views(val_seeds, 0)) else None
+    if not parts:
+        raise ValueError(
+            f"{source.root}: no train houses to pretrain the node encoder on (and "
+            "FeatureConfig.encoder_houses=0)"
+        )
+    train = Views.concat(parts)
+    held_out = views(val_seeds, 0)
+    val = Views.concat(held_out) if held_out else None
     render_s = time.perf_counter() - start
     result = pretrain_encoder(config, train, val, seed, log)
     save_encoder(config.encoder_path, result, pretrained_on(source))

@@ -128,9 +128,8 @@ class LabelsExtractor(NodeFeatureExtractor):
             return torch.zeros(0, self.dim)
         pano = PanoramaConfig(height=topo.rgb.shape[1], width=topo.rgb.shape[2])
         views = render_views(house, topo.positions, pano, self.min_fraction)
-        rooms = torch.zeros(len(views), len(ROOM_TYPES))
-        inside = torch.from_numpy(views.room >= 0)
-        rooms[inside, torch.from_numpy(views.room[views.room >= 0])] = 1.0
+        room = torch.from_numpy(views.room)
+        rooms = F.one_hot(room.clamp(min=0), len(ROOM_TYPES)).float() * (room >= 0)[:, None]
         return torch.cat([rooms, torch.from_numpy(views.objects).float()], -1)
 
 
