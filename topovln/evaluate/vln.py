@@ -83,7 +83,7 @@ from topovln.evaluate.metrics import (
 )
 from topovln.io import atomic_write_text
 from topovln.maps import MAP_KINDS, NodePanoramaBank
-from topovln.modules.features import build_extractor, map_features
+from topovln.modules.features import build_extractor
 from topovln.policies.registry import (
     AgentContext,
     BuiltController,
@@ -98,6 +98,7 @@ from topovln.policies.registry import (
 )
 from topovln.policies.vln import build_vln_policy
 from topovln.sim import PanoramaConfig, SimConfig
+from topovln.train.planner_data import dataset_map_features
 from topovln.viz.vln import EpisodeView, episode_picture, episode_video
 from topovln.world import NavGrid
 
@@ -471,13 +472,7 @@ def ensure_node_features(source: DatasetMaps, agent: Agent, kinds: Sequence[str]
         )
     for scene in scenes:
         for kind in kinds:
-            map_features(
-                source.maps(scene)[kind],
-                source.map_file(scene, kind),
-                extractor,
-                fcfg.cache_dir,
-                source.house(scene) if extractor.reads_house else None,
-            )
+            dataset_map_features(source, scene, kind, extractor, fcfg.cache_dir)
 
 
 @dataclass

@@ -75,7 +75,7 @@ from topovln.train.planner_data import (
     load_planner_data,
     map_kinds,
 )
-from topovln.world import generate_house, scene_id
+from topovln.world import House, generate_house, scene_id
 
 SELECT_CHOICES = ("last", "best")
 
@@ -243,29 +243,22 @@ def pretrain_node_encoder(
     train_seeds = source.config.house_seeds("train") if config.dataset_houses else ()
     val_seeds = source.config.house_seeds("val_unseen")
 
+    def labelled(house: House, nodes: np.ndarray, extra: int) -> Views:
+        return house_views(house, nodes, pano, config.min_object_fraction, extra, rng)
+
     def views(seeds: tuple[int, ...], extra: int) -> list[Views]:
+        """The dataset houses' map nodes and `extra` random points each."""
         parts = []
         for s in seeds:
             sid = scene_id(s)
             nodes = np.concatenate([m.positions for m in source.maps(sid).values()])
-            parts.append(
-                house_views(source.house(sid), nodes, pano, config.min_object_fraction, extra, rng)
-            )
+            parts.append(labelled(source.house(sid), nodes, extra))
         return parts
 
     def own_views(seeds: tuple[int, ...]) -> list[Views]:
-        none = np.zeros((0, 2))
-        return [
-            house_views(
-                generate_house(s, source.config.house),
-                none,
-                pano,
-                config.min_object_fraction,
-                config.extra_views_per_house,
-                rng,
-            )
-            for s in seeds
-        ]
+        """Random points of the encoder's own houses (they have no maps)."""
+        none, extra = np.zeros((0, 2)), config.extra_views_per_house
+        return [labelled(generate_house(s, source.config.house), none, extra) for s in seeds]
 
     make_deterministic(torch.device("cpu"))  # the encoder pretrains on the CPU
     start = time.perf_counter()

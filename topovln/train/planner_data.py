@@ -269,6 +269,21 @@ class PlannerData:
         return out
 
 
+def dataset_map_features(
+    source: DatasetMaps,
+    scene: str,
+    kind: str,
+    extractor: NodeFeatureExtractor,
+    cache_dir: str | os.PathLike[str],
+) -> torch.Tensor:
+    """The node features [N, dim] of the dataset's `kind` map of `scene` (cached; the scene is
+    loaded only for extractors that read it)."""
+    house = source.house(scene) if extractor.reads_house else None
+    return map_features(
+        source.maps(scene)[kind], source.map_file(scene, kind), extractor, cache_dir, house
+    )
+
+
 def load_planner_data(
     source: DatasetMaps,
     split: str,
@@ -299,12 +314,6 @@ def load_planner_data(
         topos = source.maps(scene)
         grids[scene] = source.grid(scene)
         for kind in kinds:
-            feat = map_features(
-                topos[kind],
-                source.map_file(scene, kind),
-                extractor,
-                cache_dir,
-                source.house(scene) if extractor.reads_house else None,
-            )
+            feat = dataset_map_features(source, scene, kind, extractor, cache_dir)
             maps[(scene, kind)] = MapTensors.of(topos[kind], feat)
     return PlannerData(samples, maps, grids, skipped)
