@@ -128,6 +128,8 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
+        ({"goal_loss_weight": -1.0}, "goal_loss_weight=-1.0"),
+        ({"variant": "gnn", "goal_loss_weight": 1.0}, "goal_loss_weight=1.0"),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(overrides, message) -> None:
@@ -500,6 +502,25 @@ def test_action_spaces(variant, node_logits, stop_logit, last, expect) -> None:
     assert choose_actions(variant, logits, stop, torch.tensor([last])).item() == expect
 
 
+def test_goal_loss_adds_each_steps_goal_cross_entropy_at_its_weight() -> None:
+    td = random_batch(3, pad=2)
+    model = build_planner(cpu_config(goal_loss_weight=0.5), seed=0).eval()
+    out = model.forward_teacher_forced(td)
+    row, s = out.step_mask.nonzero().unbind(1)
+    path = td[PLAN_TARGET]
+    context = model.encode(PlannerInputs.from_tensordict(td)).select(row)
+    step = model.step(context, path[row].masked_fill(torch.arange(5) > s[:, None], -1))
+    assert (step.goal_logits[~context.node_mask] == -torch.inf).all()
+    assert torch.isfinite(step.goal_logits[context.node_mask]).all()
+    goal = path[row, (path >= 0).sum(1)[row] - 1]
+    steps = step_loss("cmtp", step.node_logits, step.stop_logit, path[row, s], out.target[row, s])
+    goals = torch.nn.functional.cross_entropy(step.goal_logits, goal)
+    torch.testing.assert_close(out.loss, steps.value() + 0.5 * goals)
+    # Without the weight there is no goal head, and the step loss alone.
+    plain = build_planner(cpu_config(), seed=0).eval()
+    assert plain.goal_head is None and plain.step(context, path[row, :1]).goal_logits is None
+
+
 def test_bce_loss_is_half_node_ce_half_stop_bce() -> None:
     node_logits = torch.tensor([[2.0, 0.0, -1.0], [0.5, 1.5, 0.0], [0.0, 0.0, 3.0]])
     stop_logit = torch.tensor([-1.0, 0.5, 2.0])
@@ -736,11 +757,13 @@ def rule_dataset(n_graphs: int = 8) -> TensorDict:
     return td
 
 
-@pytest.mark.parametrize("variant", CMTP_VARIANTS)
-def test_cmtp_overfits_a_tiny_dataset(variant: str) -> None:
+@pytest.mark.parametrize(
+    ("variant", "extra"), [(v, {}) for v in CMTP_VARIANTS] + [("cmtp", {"goal_loss_weight": 1.0})]
+)
+def test_cmtp_overfits_a_tiny_dataset(variant: str, extra: dict) -> None:
     """About 30-40 AdamW steps (~2 s) reach 100 % teacher-forced accuracy; 300 are allowed."""
     td = rule_dataset()
-    model = build_planner(cpu_config(variant=variant), seed=0)
+    model = build_planner(cpu_config(variant=variant, **extra), seed=0)
     opt = torch.optim.AdamW(param_groups(model, 0.01), lr=1e-3)
     for it in range(300):
         model.train()

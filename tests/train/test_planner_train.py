@@ -13,7 +13,11 @@ from topovln import keys
 from topovln.jobs.planner import open_dataset
 from topovln.modules.features import build_extractor
 from topovln.modules.planner import PLAN_START, PLAN_TARGET
-from topovln.modules.planner.checkpoint import load_planner, read_planner_checkpoint
+from topovln.modules.planner.checkpoint import (
+    load_planner,
+    read_planner_checkpoint,
+    save_planner_checkpoint,
+)
 from topovln.train.planner import PlannerTrainConfig, plan_outcomes, train_planner, warmup_linear
 from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
 from topovln.train.planner_synthetic import synthetic_config, tiny_planner, write_synthetic_dataset
@@ -265,6 +269,11 @@ def test_init_fine_tunes_a_checkpoints_weights_on_one_map_kind(dataset, train_co
         train_planner(tiny_lr, source, tmp_path / "fresh", seed=1)["checkpoint"]
     )["model"]
     assert any(not torch.equal(fresh[n], v) for n, v in start.items())
+    # A file written before a planner setting existed was trained at its default: accepted.
+    old = read_planner_checkpoint(base)
+    del old["planner_config"]["goal_loss_weight"]
+    save_planner_checkpoint(tmp_path / "old.pt", old)
+    train_planner(replace(tiny_lr, init=str(tmp_path / "old.pt")), source, tmp_path / "old", seed=1)
     with pytest.raises(ValueError, match="init=.* and resume=.*give one of them"):
         replace(cfg, init=str(base), resume=str(base))
     other = replace(cfg, planner=tiny_planner(d_ff=32), init=str(base))

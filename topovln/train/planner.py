@@ -28,7 +28,7 @@ import os
 import shutil
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +60,7 @@ from topovln.modules.planner import (
     param_groups,
 )
 from topovln.modules.planner.checkpoint import (
+    checkpoint_planner_config,
     planner_state,
     predict_plans,
     read_planner_checkpoint,
@@ -400,7 +401,7 @@ def matching_checkpoint(path: str, pcfg: PlannerConfig, feature_digest: str) -> 
     """The planner checkpoint at `path`, which must have been trained with `pcfg` on node
     features of `feature_digest` (what resume and init load)."""
     state = read_planner_checkpoint(path)
-    if state["planner_config"] != asdict(pcfg) or state["feature_digest"] != feature_digest:
+    if checkpoint_planner_config(state) != pcfg or state["feature_digest"] != feature_digest:
         raise ValueError(
             f"{path}: checkpoint was trained with another planner config or other node features "
             "than this recipe"

@@ -115,6 +115,12 @@ def _tuples(cls: type, data: dict[str, Any]) -> Any:
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names})
 
 
+def checkpoint_planner_config(state: Mapping[str, Any]) -> PlannerConfig:
+    """The planner config a checkpoint's contents record (fields added since it was written take
+    their defaults, which is what it was trained with)."""
+    return _tuples(PlannerConfig, state["planner_config"])
+
+
 DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps", "connect_hops")
 
 
@@ -127,7 +133,7 @@ def load_planner(
     `decoding` overrides how plans are decoded without touching the weights: any of
     DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask)."""
     state = read_planner_checkpoint(path)
-    pcfg = _tuples(PlannerConfig, state["planner_config"])
+    pcfg = checkpoint_planner_config(state)
     unknown = sorted(set(decoding or {}) - set(DECODING_FIELDS))
     if unknown:
         raise ValueError(

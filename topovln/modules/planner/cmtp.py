@@ -20,6 +20,8 @@ Design choices the paper leaves open:
   may repeat it only where it has no out-edge, so every step has an allowed action.
 - cmtp scores [STOP] with the node head (softmax over N + 1 tokens); cmtp_bce reads a separate
   sigmoid logit from the [STOP] token through its own linear head.
+- With goal_loss_weight > 0 (an addition to the paper), a second linear head scores every node
+  token as the path's goal at every step; only training reads it.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from topovln.modules.planner.actions import action_log_probs, choose_actions
 from topovln.modules.planner.batch import PlannerInputs, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
-from topovln.modules.planner.loss import Means, mean_of, step_loss
+from topovln.modules.planner.loss import Means, goal_loss, mean_of, step_loss
 from topovln.modules.planner.transformer import (
     CrossModalEncoder,
     Encoder,
@@ -80,6 +82,7 @@ class StepOutput:
     node_logits: torch.Tensor  # float [K, N]: -inf at padded nodes (and non-neighbours)
     stop_logit: torch.Tensor | None  # float [K]; None for cmtp_r, cmtp_ns
     attention: torch.Tensor | None  # float [K, H, S, L]: layer-1 map -> language (S = N [+1 STOP])
+    goal_logits: torch.Tensor | None = None  # float [K, N] (goal_loss_weight > 0): -inf at padding
 
 
 @dataclass
@@ -186,6 +189,7 @@ class CMTP(nn.Module):
         self.cross = CrossModalEncoder(c.cross_layers, *dims)
         self.head = nn.Linear(c.d_model, 1)
         self.stop_head = nn.Linear(c.d_model, 1) if c.variant == "cmtp_bce" else None
+        self.goal_head = nn.Linear(c.d_model, 1) if c.goal_loss_weight else None
 
     def encode(self, inputs: PlannerInputs) -> Context:
         """Run the GNN and the language encoder once per batch."""
@@ -263,7 +267,11 @@ class CMTP(nn.Module):
             stop_logit = self.stop_head(x[:, n]).squeeze(-1)
         else:
             stop_logit = logits[:, n] if self.stop_token is not None else None
-        return StepOutput(node_logits, stop_logit, attention)
+        goal_logits = None
+        if self.goal_head is not None:
+            goal_logits = self.goal_head(x[:, :n]).squeeze(-1)
+            goal_logits = goal_logits.masked_fill(~context.node_mask, -torch.inf)
+        return StepOutput(node_logits, stop_logit, attention, goal_logits)
 
     def _graph_bias(self, hops: torch.Tensor) -> torch.Tensor:
         """Per-head attention bias float [K, H, S, S] from pairwise hops int16 [K, N, N]."""
@@ -326,6 +334,9 @@ class CMTP(nn.Module):
         loss = step_loss(
             variant, out.node_logits, out.stop_logit, last, target, self.config.stop_bce_weight
         )
+        if out.goal_logits is not None:  # every step also scores the path's last node
+            goal = path[row, length[row] - 1]
+            loss = loss.plus(goal_loss(out.goal_logits, goal), self.config.goal_loss_weight)
         hits = mean_of(
             (choose_actions(variant, out.node_logits, out.stop_logit, last) == target).float()
         )

@@ -100,6 +100,13 @@ class PlannerConfig:
     # output of the language encoder, as the GNN baseline's does, so message passing over the
     # map already knows the instruction before the cross-modal layers see the nodes.
     instruction_global: bool = False
+    # Goal loss (not in the paper; 0 = off): the cmtp variants also score, at every plan step,
+    # which node the path ends at (a softmax over the map's nodes read from the cross-modal
+    # layers' node tokens by a head of its own), trained by cross entropy at this weight beside
+    # the step loss. The GNN baseline, which loses nothing in unseen houses, learns only that
+    # target; here it asks the cross-modal layers to ground the whole instruction in the nodes at
+    # every step, not only the next node. Training only: plans are decoded as without it.
+    goal_loss_weight: float = 0.0
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
     max_steps: int = 20
     # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
@@ -137,6 +144,10 @@ class PlannerConfig:
         for name in ("dropout", "attention_dropout", "node_feat_dropout"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"PlannerConfig.{name}={getattr(self, name)!r}: must be in [0, 1)")
+        if not (isinstance(self.goal_loss_weight, (int, float)) and self.goal_loss_weight >= 0):
+            raise ValueError(
+                f"PlannerConfig.goal_loss_weight={self.goal_loss_weight!r}: must be a number >= 0"
+            )
         if not 0.0 < self.stop_bce_weight < 1.0:
             raise ValueError(
                 f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
@@ -157,6 +168,11 @@ class PlannerConfig:
                     f"PlannerConfig.n_traj_positions={self.n_traj_positions!r}: must be >= "
                     f"max_steps={self.max_steps!r} (decoding prefixes reach max_steps nodes)"
                 )
+        elif self.goal_loss_weight:
+            raise ValueError(
+                f"PlannerConfig.goal_loss_weight={self.goal_loss_weight!r}: variant 'gnn' is "
+                "trained on the goal alone already; the goal loss is for the cmtp variants"
+            )
         elif self.instruction_global:
             raise ValueError(
                 "PlannerConfig.instruction_global=True: variant 'gnn' conditions its GNN on the "

@@ -37,6 +37,20 @@ class Means:
         weights = torch.tensor(self.weights, dtype=self.totals.dtype, device=self.totals.device)
         return (weights * self.totals / counts.clamp(min=1)).sum()
 
+    def plus(self, other: Means, weight: float = 1.0) -> Means:
+        """self + weight * other, its terms kept apart (so ranks still reduce each's counts).
+
+        Example:
+            >>> a = mean_of(torch.tensor([1.0, 3.0]))
+            >>> float(a.plus(mean_of(torch.tensor([4.0])), 0.5).value())
+            4.0
+        """
+        return Means(
+            self.weights + tuple(weight * w for w in other.weights),
+            torch.cat([self.totals, other.totals]),
+            torch.cat([self.counts, other.counts]),
+        )
+
 
 def mean_of(values: torch.Tensor) -> Means:
     """The plain mean of `values` [K] as Means."""
@@ -72,5 +86,6 @@ def step_loss(
 
 
 def goal_loss(goal_logits: torch.Tensor, goal: torch.Tensor) -> Means:
-    """GNN baseline: cross entropy over nodes [B, N] (-inf at padding) of the goal node [B]."""
+    """Cross entropy over nodes [B, N] (-inf at padding) of the goal node [B]: the GNN
+    baseline's loss, and the cmtp variants' goal loss (`PlannerConfig.goal_loss_weight`)."""
     return mean_of(F.cross_entropy(goal_logits, goal, reduction="none"))
