@@ -23,6 +23,32 @@ MODELS = {"GNN": "gnn", "CMTP": "cmtp", "CMTP-NS": "cmtp_ns"}
 RECIPES = Path(__file__).resolve().parents[2] / "recipes"
 
 
+def train_tiny(root: Path, base, source, name: str, variant: str, **extra) -> Path:
+    """A tiny planner trained on the synthetic dataset (the base recipe's epochs), exported to
+    root / f"{name}.pt"."""
+    planner = PlannerConfig.preset(
+        "cpu",
+        variant=variant,
+        d_model=32,
+        gnn_out_dim=32,
+        gnn_node_dim=32,
+        gnn_hidden=32,
+        d_ff=64,
+        n_heads=2,
+        lang_layers=1,
+        map_layers=1,
+        cross_layers=1,
+        max_steps=10,
+        **extra,
+    )
+    torch.manual_seed(0)
+    export = root / f"{name}.pt"
+    train_planner(
+        replace(base, planner=planner, export=str(export)), source, root / f"run-{name}", seed=0
+    )
+    return export
+
+
 @pytest.fixture(scope="module")
 def trained(synthetic_planner_dataset, planner_train_config):
     """A synthetic dataset and three tiny models trained on it for two epochs."""
@@ -30,27 +56,7 @@ def trained(synthetic_planner_dataset, planner_train_config):
     base = planner_train_config(root)
     source = open_dataset(base.dataset, base.maps_cache)
     for name, variant in MODELS.items():
-        planner = PlannerConfig.preset(
-            "cpu",
-            variant=variant,
-            d_model=32,
-            gnn_out_dim=32,
-            gnn_node_dim=32,
-            gnn_hidden=32,
-            d_ff=64,
-            n_heads=2,
-            lang_layers=1,
-            map_layers=1,
-            cross_layers=1,
-            max_steps=10,
-        )
-        torch.manual_seed(0)
-        train_planner(
-            replace(base, planner=planner, export=str(root / f"{name}.pt")),
-            source,
-            root / f"run-{name}",
-            seed=0,
-        )
+        train_tiny(root, base, source, name, variant)
     return root, source
 
 
@@ -218,6 +224,31 @@ def test_connected_hops_follow_the_edges_to_the_same_ends(trained, tmp_path):
     for episode_id, plan in plans["CMTP-NS"]["ag"]["val_seen"].items():
         mine = connected[episode_id]
         assert mine[0] == plan[0] and len(mine) >= min(len(plan), 2)
+
+
+def test_goal_decoding_entries_plan_shortest_paths_to_the_goal_heads_node(
+    trained, planner_train_config, tmp_path
+):
+    root, source = trained
+    goal = train_tiny(
+        tmp_path,
+        planner_train_config(root, epochs=6),
+        source,
+        "CMTP-goal",
+        "cmtp",
+        goal_loss_weight=1.0,
+    )
+    entry = PlannerModelEntry("CMTP+goal", str(goal), goal_decoding=True)
+    cfg = eval_config(
+        root, models=(entry,), kinds=("ag",), splits=("val_seen",), attention_model=None
+    )
+    result = evaluate_planners(cfg, source, tmp_path, seed=0)
+    assert result.rows[0]["goal_decoding"] is True and result.rows[0]["off_edge_hops"] == 0
+    plans = json.loads((tmp_path / "plans.json").read_text())["CMTP+goal"]["ag"]["val_seen"]
+    assert_hops_on_edges(plans, source)
+    with pytest.raises(ValueError, match="goal_decoding=True: .* goal_loss_weight > 0"):
+        plain = PlannerModelEntry("CMTP", str(root / "CMTP.pt"), goal_decoding=True)
+        evaluate_planners(replace(cfg, models=(plain,)), source, tmp_path / "bad", seed=0)
 
 
 def test_beam_width_entries_decode_with_their_beam(trained, evaluated, tmp_path):

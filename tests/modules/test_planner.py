@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import networkx as nx
 import numpy as np
@@ -130,6 +130,8 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"max_steps": 40}, "n_traj_positions=32"),
         ({"goal_loss_weight": -1.0}, "goal_loss_weight=-1.0"),
         ({"variant": "gnn", "goal_loss_weight": 1.0}, "goal_loss_weight=1.0"),
+        ({"goal_decoding": True}, "goal_decoding=True: .* goal_loss_weight > 0"),
+        ({"goal_loss_weight": 1.0, "goal_decoding": True, "beam_width": 3}, "beam_width=3"),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(overrides, message) -> None:
@@ -675,6 +677,22 @@ def test_gnn_baseline_plans_shortest_paths_to_its_goal() -> None:
         assert nodes[-1] == int(logits[i].argmax())  # every node of a ring is reachable
         assert all(graph.has_edge(a, b) for a, b in pairs(nodes))
         assert len(nodes) - 1 == nx.shortest_path_length(graph, nodes[0], nodes[-1])
+
+
+def test_goal_decoding_plans_shortest_paths_to_the_goal_heads_node() -> None:
+    td = random_batch(10, b=6, n_max=9)
+    model = build_planner(cpu_config(goal_loss_weight=1.0, goal_decoding=True)).eval()
+    inputs = PlannerInputs.from_tensordict(td)
+    goal = model.step(model.encode(inputs), inputs.start[:, None]).goal_logits.argmax(1)
+    plan, length = model.plan(inputs)
+    for i in range(6):
+        nodes = plan[i, : length[i]].tolist()
+        graph = nx.DiGraph(valid_edges(td, i))
+        assert nodes[0] == int(inputs.start[i]) and nodes[-1] == int(goal[i])
+        assert len(nodes) - 1 == nx.shortest_path_length(graph, nodes[0], nodes[-1])
+    stepwise = replace(model.config, goal_decoding=False)
+    model.config = stepwise  # the same weights decoded step by step: other plans
+    assert not torch.equal(model.plan(inputs)[0], plan)
 
 
 # --- attention, parameters, determinism -----------------------------------------------------

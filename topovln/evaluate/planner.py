@@ -69,6 +69,9 @@ class PlannerModelEntry:
     # True joins each decoded hop between nodes no edge joins by the fewest-hop path over the
     # edges (cmtp variants; PlannerConfig.connect_hops); null: as trained (off).
     connect_hops: bool | None = None
+    # True plans the shortest path to the node the goal head scores highest (cmtp variants
+    # trained with a goal loss; PlannerConfig.goal_decoding); null: as trained (off).
+    goal_decoding: bool | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not self.checkpoint:
@@ -91,6 +94,7 @@ class PlannerModelEntry:
             "neighbours_only": self.neighbours_only,
             "beam_width": self.beam_width,
             "connect_hops": self.connect_hops,
+            "goal_decoding": self.goal_decoding,
         }
         return {k: v for k, v in fields.items() if v is not None}
 
@@ -361,6 +365,7 @@ def evaluate_planners(
                         "neighbours_only": pcfg.neighbours_only,
                         "beam_width": pcfg.beam_width,
                         "connect_hops": pcfg.connect_hops,
+                        "goal_decoding": pcfg.goal_decoding,
                         "trained_on": meta["map_kind"],
                         **summary,
                         "off_edge_plans": crossing / len(plans),

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import networkx as nx
 import torch
 from tensordict import TensorDictBase
 from torch import nn
 
 from topovln.modules.planner.batch import PlannerInputs, target_path
 from topovln.modules.planner.config import PlannerConfig
+from topovln.modules.planner.decoding import goal_plans
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import Means, goal_loss, mean_of
 from topovln.modules.planner.transformer import LanguageEncoder, mean_pool
@@ -101,25 +101,6 @@ class GNNPlanner(nn.Module):
                 f"GNNPlanner.plan: beam_width={beam_width!r}; the baseline has no beam"
             )
         max_steps = self.config.max_steps if max_steps is None else max_steps
-        logits = self(inputs).cpu()
-        b = logits.shape[0]
-        plan = torch.full((b, max_steps + 1), -1, dtype=torch.long)
-        length = torch.zeros(b, dtype=torch.long)
-        edges = inputs.edge_index.cpu()
-        edge_mask = inputs.edge_mask.cpu()
-        for i in range(b):
-            nodes = shortest_plan(edges[i][edge_mask[i]], int(inputs.start[i]), logits[i])
-            nodes = nodes[: max_steps + 1]
-            plan[i, : len(nodes)] = torch.tensor(nodes)
-            length[i] = len(nodes)
-        return plan.to(inputs.start.device), length.to(inputs.start.device)
-
-
-def shortest_plan(edges: torch.Tensor, start: int, goal_logits: torch.Tensor) -> list[int]:
-    """Fewest-hop path from `start` to the highest-scoring node reachable over directed `edges`."""
-    graph = nx.DiGraph()
-    graph.add_node(start)
-    graph.add_edges_from(edges.tolist())
-    reachable = torch.tensor(sorted(nx.descendants(graph, start) | {start}))
-    goal = int(reachable[goal_logits[reachable].argmax()])
-    return nx.shortest_path(graph, start, goal)
+        return goal_plans(
+            self(inputs), inputs.start, inputs.edge_index, inputs.edge_mask, max_steps
+        )

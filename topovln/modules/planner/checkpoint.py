@@ -121,7 +121,7 @@ def checkpoint_planner_config(state: Mapping[str, Any]) -> PlannerConfig:
     return _tuples(PlannerConfig, state["planner_config"])
 
 
-DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps", "connect_hops")
+DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps", "connect_hops", "goal_decoding")
 
 
 def load_planner(

@@ -21,7 +21,8 @@ Design choices the paper leaves open:
 - cmtp scores [STOP] with the node head (softmax over N + 1 tokens); cmtp_bce reads a separate
   sigmoid logit from the [STOP] token through its own linear head.
 - With goal_loss_weight > 0 (an addition to the paper), a second linear head scores every node
-  token as the path's goal at every step; only training reads it.
+  token as the path's goal at every step; training reads it, and decoding with goal_decoding
+  (the shortest path to its choice after the first step).
 """
 
 from __future__ import annotations
@@ -366,11 +367,18 @@ class CMTP(nn.Module):
         """Plans int64 [B, max_steps + 1] (start first, -1 padded) and lengths int64 [B].
 
         Defaults come from the config; beam_width 1 decodes greedily, connect_hops then joins
-        off-edge hops along the edges (`decoding.connect_hops`). Call `.eval()` first.
+        off-edge hops along the edges (`decoding.connect_hops`); goal_decoding plans the
+        shortest path to the goal head's node instead (`decoding.goal_plans`). Call `.eval()`
+        first.
         """
         max_steps = self.config.max_steps if max_steps is None else max_steps
         beam_width = self.config.beam_width if beam_width is None else beam_width
         context = self.encode(inputs)
+        if self.config.goal_decoding:  # the goal head's scores after the one-node prefix
+            goal_logits = self.step(context, inputs.start[:, None]).goal_logits
+            return decoding.goal_plans(
+                goal_logits, inputs.start, inputs.edge_index, inputs.edge_mask, max_steps
+            )
         if beam_width == 1:
             plan, length = decoding.greedy_decode(self, context, inputs.start, max_steps)
         else:

@@ -107,6 +107,11 @@ class PlannerConfig:
     # target; here it asks the cross-modal layers to ground the whole instruction in the nodes at
     # every step, not only the next node. Training only: plans are decoded as without it.
     goal_loss_weight: float = 0.0
+    # Decode by the goal head (needs goal_loss_weight > 0; not in the paper): the plan is the
+    # fewest-hop path over the edges from the start to the reachable node that the goal head
+    # scores highest at the first step, as the GNN baseline decodes. A diagnostic that parts
+    # the cross-modal layers' grounding of the goal from CMTP's step-by-step decisions.
+    goal_decoding: bool = False
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
     max_steps: int = 20
     # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
@@ -148,11 +153,27 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.goal_loss_weight={self.goal_loss_weight!r}: must be a number >= 0"
             )
+        if self.goal_decoding and not self.goal_loss_weight:
+            raise ValueError(
+                "PlannerConfig.goal_decoding=True: decodes by the goal head, which only a "
+                "planner trained with goal_loss_weight > 0 has"
+            )
+        if self.goal_decoding and self.beam_width != 1:
+            raise ValueError(
+                f"PlannerConfig.beam_width={self.beam_width!r}: goal_decoding plans one "
+                "shortest path; beam search does not apply"
+            )
         if not 0.0 < self.stop_bce_weight < 1.0:
             raise ValueError(
                 f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
             )
-        for name in ("neighbours_only", "turn_embedding", "connect_hops", "instruction_global"):
+        for name in (
+            "neighbours_only",
+            "turn_embedding",
+            "connect_hops",
+            "instruction_global",
+            "goal_decoding",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"PlannerConfig.{name}={getattr(self, name)!r}: must be True or False"

@@ -1,5 +1,6 @@
-"""Autoregressive plan decoding for the cmtp variants: greedy (batched) and beam search, and
-the optional connection of a decoded plan's off-edge hops.
+"""Plan decoding: greedy (batched) and beam search for the cmtp variants, the optional
+connection of a decoded plan's off-edge hops, and shortest paths to a scored goal node (the GNN
+baseline's plans, and the cmtp variants' with goal_decoding).
 
 A plan is int64 [B, max_steps + 1]: the start node, then one node per step, -1 after the end.
 The stop action ends a plan without adding a node; cmtp_ns never stops and runs max_steps.
@@ -123,3 +124,43 @@ def connect_hops(
         out[i, : len(path)] = torch.tensor(path, dtype=plan.dtype)
         new_length[i] = len(path)
     return out, new_length
+
+
+def goal_plans(
+    goal_logits: torch.Tensor,
+    start: torch.Tensor,
+    edge_index: torch.Tensor,
+    edge_mask: torch.Tensor,
+    max_steps: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Fewest-hop plans from each start to its best-scoring reachable node, and their lengths.
+
+    goal_logits float [B, N] (-inf at padding); start int64 [B]; edge_index int64 [B, E, 2]
+    (directed i -> j) with edge_mask bool [B, E]. Plans are int64 [B, max_steps + 1], -1 padded,
+    cut to max_steps + 1 nodes; they come back on `start`'s device.
+
+    Example:
+        >>> logits = torch.tensor([[0.0, 1.0, 5.0]])
+        >>> edges, mask = torch.tensor([[[0, 1], [1, 2]]]), torch.tensor([[True, True]])
+        >>> goal_plans(logits, torch.tensor([0]), edges, mask, 20)[0][0, :4].tolist()
+        [0, 1, 2, -1]
+    """
+    logits, edges, edge_mask = goal_logits.cpu(), edge_index.cpu(), edge_mask.cpu()
+    b = logits.shape[0]
+    plan = torch.full((b, max_steps + 1), -1, dtype=torch.long)
+    length = torch.zeros(b, dtype=torch.long)
+    for i in range(b):
+        nodes = shortest_plan(edges[i][edge_mask[i]], int(start[i]), logits[i])[: max_steps + 1]
+        plan[i, : len(nodes)] = torch.tensor(nodes)
+        length[i] = len(nodes)
+    return plan.to(start.device), length.to(start.device)
+
+
+def shortest_plan(edges: torch.Tensor, start: int, goal_logits: torch.Tensor) -> list[int]:
+    """Fewest-hop path from `start` to the highest-scoring node reachable over directed `edges`."""
+    graph = nx.DiGraph()
+    graph.add_node(start)
+    graph.add_edges_from(edges.tolist())
+    reachable = torch.tensor(sorted(nx.descendants(graph, start) | {start}))
+    goal = int(reachable[goal_logits[reachable].argmax()])
+    return nx.shortest_path(graph, start, goal)
