@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import textwrap
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -453,3 +454,31 @@ def test_connected_cmtp_planner_is_labelled_and_checked(vln_setup):
     assert plain.label == "CMTP" and not plain.module.module.model.config.connect_hops
     with pytest.raises(ValueError, match="connect_hops applies to learned cmtp planners"):
         build_planner_component(PlannerSpec("shortest_path", connect_hops=True), ctx)
+
+
+def test_goal_decoding_cmtp_planner_needs_a_goal_head(vln_setup, tmp_path):
+    from dataclasses import replace
+
+    from topovln.modules.planner import build_planner
+    from topovln.modules.planner.checkpoint import (
+        load_planner,
+        read_planner_checkpoint,
+        save_planner_checkpoint,
+    )
+    from topovln.policies.registry import AgentContext, PlannerSpec, build_planner_component
+
+    _, pcfg, _, meta = load_planner(vln_setup["planner"])
+    ctx = AgentContext("ag", pcfg.max_steps + 1, pcfg.vocab_size, meta["vocab_digest"] or "")
+    plain = PlannerSpec("cmtp", str(vln_setup["planner"]), goal_decoding=True)
+    with pytest.raises(ValueError, match="goal_decoding=True: .* goal_loss_weight > 0"):
+        build_planner_component(plain, ctx)
+    state = read_planner_checkpoint(vln_setup["planner"])
+    goal_cfg = replace(pcfg, goal_loss_weight=1.0)
+    state["planner_config"] = asdict(goal_cfg)
+    state["model"] = build_planner(goal_cfg).state_dict()
+    save_planner_checkpoint(tmp_path / "goal.pt", state)
+    built = build_planner_component(replace(plain, checkpoint=str(tmp_path / "goal.pt")), ctx)
+    assert built.label == "CMTP (goal decoding)"
+    assert built.module.module.model.config.goal_decoding
+    with pytest.raises(ValueError, match="goal_decoding applies to learned cmtp planners"):
+        build_planner_component(PlannerSpec("shortest_path", goal_decoding=True), ctx)

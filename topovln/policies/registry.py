@@ -58,6 +58,10 @@ class PlannerSpec:
     """Learned cmtp variants: join each hop of a plan between nodes no map edge joins by the
     fewest-hop path over the edges, so every subgoal is one edge from the last
     (``PlannerConfig.connect_hops``); the default label gains " (connected)"."""
+    goal_decoding: bool = False
+    """Learned cmtp variants trained with a goal loss: plan the fewest-hop path to the node the
+    goal head scores highest (``PlannerConfig.goal_decoding``); the default label gains
+    " (goal decoding)"."""
 
 
 @dataclass(frozen=True)
@@ -244,8 +248,12 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
     if not spec.checkpoint:
         raise ValueError(f"planner {spec.name!r} needs a checkpoint (planner.checkpoint)")
     decoding = {"max_steps": context.max_plan_nodes - 1}
-    if spec.connect_hops:
-        decoding["connect_hops"] = True
+    suffixes = {"connect_hops": " (connected)", "goal_decoding": " (goal decoding)"}
+    label = PLANNER_LABELS[spec.name]
+    for name, suffix in suffixes.items():  # as trained unless the spec asks
+        if getattr(spec, name):
+            decoding[name] = True
+            label += suffix
     model, pcfg, fcfg, meta = load_planner(spec.checkpoint, decoding)
     where = f"planner checkpoint {spec.checkpoint}"
     if pcfg.variant != spec.name:
@@ -261,7 +269,7 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
     check_vocabulary(where, pcfg.vocab_size, meta.get("vocab_digest"), context)
     return BuiltPlanner(
         PlannerModule(model, pcfg),
-        PLANNER_LABELS[spec.name] + (" (connected)" if spec.connect_hops else ""),
+        label,
         feature_config=fcfg,
         feature_digest=meta["feature_digest"],
         max_instr_len=pcfg.max_instr_len,
@@ -282,8 +290,9 @@ class GroundTruthPlan(nn.Module):
 
 @register_planner("shortest_path")
 def _shortest_path(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
-    if spec.connect_hops:
-        raise ValueError("planner 'shortest_path': connect_hops applies to learned cmtp planners")
+    for name in ("connect_hops", "goal_decoding"):
+        if getattr(spec, name):
+            raise ValueError(f"planner 'shortest_path': {name} applies to learned cmtp planners")
     module = TensorDictModule(
         GroundTruthPlan(),
         in_keys=[keys.TASK_GT_NODES],
