@@ -149,8 +149,8 @@ def goal_plans(
     b = logits.shape[0]
     plan = torch.full((b, max_steps + 1), -1, dtype=torch.long)
     length = torch.zeros(b, dtype=torch.long)
-    for i in range(b):
-        nodes = shortest_plan(edges[i][edge_mask[i]], int(start[i]), logits[i])[: max_steps + 1]
+    for i, first in enumerate(start.tolist()):  # one device-to-host copy, not one a sample
+        nodes = shortest_plan(edges[i][edge_mask[i]], first, logits[i])[: max_steps + 1]
         plan[i, : len(nodes)] = torch.tensor(nodes)
         length[i] = len(nodes)
     return plan.to(start.device), length.to(start.device)
