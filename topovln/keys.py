@@ -64,6 +64,9 @@ EXPERT_RHO = ("expert", "rho")  # float32 [], path distance to the waypoint (m)
 EXPERT_SUBGOAL = ("expert", "subgoal")  # int64 [], plan index the labels refer to
 EXPERT_K = ("expert", "k")  # int64 [1], privileged localisation: first plan node not reached
 EXPERT_PLAN = ("expert", "plan")  # int64 [T], ground-truth node path (planner training), -1 pad
+# bool [N], the map nodes a plan may end at and succeed (grid distance to the goal below its
+# radius; the path's last node always): planner training with goal_target="radius"
+EXPERT_GOAL_NODES = ("expert", "goal_nodes")
 
 # --- the task (privileged: experts, metrics and evaluation only) ------------------------------
 TASK_KIND = ("task", "kind")  # int64 [1], index into the env's task kinds

@@ -132,6 +132,8 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"variant": "gnn", "goal_loss_weight": 1.0}, "goal_loss_weight=1.0"),
         ({"goal_decoding": True}, "goal_decoding=True: .* goal_loss_weight > 0"),
         ({"goal_loss_weight": 1.0, "goal_decoding": True, "beam_width": 3}, "beam_width=3"),
+        ({"variant": "gnn", "goal_target": "near"}, "goal_target='near': expected one of"),
+        ({"goal_target": "radius"}, "goal_target='radius': variant 'cmtp' .* goal_loss_weight"),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(overrides, message) -> None:
@@ -521,6 +523,55 @@ def test_goal_loss_adds_each_steps_goal_cross_entropy_at_its_weight() -> None:
     # Without the weight there is no goal head, and the step loss alone.
     plain = build_planner(cpu_config(), seed=0).eval()
     assert plain.goal_head is None and plain.step(context, path[row, :1]).goal_logits is None
+
+
+def with_goal_nodes(td: TensorDict) -> tuple[TensorDict, torch.Tensor, torch.Tensor]:
+    """The batch with ("expert", "goal_nodes"): each path's last node and node 0 (a ring's), the
+    goal nodes and those sets."""
+    path = td[PLAN_TARGET]
+    goal = path.gather(1, ((path >= 0).sum(1, keepdim=True) - 1)).squeeze(1)
+    near = torch.zeros_like(td[keys.MAP_NODE_MASK])
+    near[:, 0] = True
+    near[torch.arange(len(goal)), goal] = True
+    return td.set(keys.EXPERT_GOAL_NODES, near), goal, near
+
+
+def near_goal_loss(logits: torch.Tensor, near: torch.Tensor) -> torch.Tensor:
+    """-log of the softmax's probability on the `near` nodes, averaged over rows, by hand."""
+    p = torch.softmax(logits, 1)
+    return -torch.log((p * near).sum(1)).mean()
+
+
+@pytest.mark.parametrize("variant", ["gnn", "cmtp"])
+def test_radius_goal_target_scores_the_probability_on_the_nodes_near_the_goal(variant) -> None:
+    td, goal, near = with_goal_nodes(random_batch(4, pad=2))
+    extra = {"goal_loss_weight": 0.5} if variant == "cmtp" else {}
+    model = build_planner(cpu_config(variant=variant, goal_target="radius", **extra), seed=0)
+    out = model.eval().forward_teacher_forced(td)
+    if variant == "gnn":
+        torch.testing.assert_close(out.loss, near_goal_loss(out.goal_logits, near))
+        top = out.goal_logits.argmax(1)
+        assert float(out.accuracy) == float(near[torch.arange(4), top].float().mean())
+    else:  # the step loss, plus the goal term at every trained step
+        row, s = out.step_mask.nonzero().unbind(1)
+        context = model.encode(PlannerInputs.from_tensordict(td)).select(row)
+        prefix = td[PLAN_TARGET][row].masked_fill(torch.arange(5) > s[:, None], -1)
+        step = model.step(context, prefix)
+        steps = step_loss(
+            "cmtp", step.node_logits, step.stop_logit, td[PLAN_TARGET][row, s], out.target[row, s]
+        )
+        goals = near_goal_loss(step.goal_logits, near[row])
+        torch.testing.assert_close(out.loss, steps.value() + 0.5 * goals)
+    # Only the goal node near its goal: the last-node loss of the paper's GNN baseline.
+    td.set(keys.EXPERT_GOAL_NODES, torch.nn.functional.one_hot(goal, near.shape[1]).bool())
+    last = build_planner(cpu_config(variant=variant, **extra), seed=0).eval()
+    same = last.forward_teacher_forced(td).loss
+    torch.testing.assert_close(model.forward_teacher_forced(td).loss, same)
+    td.set(keys.EXPERT_GOAL_NODES, near & (torch.arange(near.shape[1]) != goal[:, None]))
+    with pytest.raises(ValueError, match="goal_nodes.*last one included"):
+        model.forward_teacher_forced(td)
+    with pytest.raises(KeyError, match="goal_nodes"):
+        model.forward_teacher_forced(td.exclude(keys.EXPERT_GOAL_NODES))
 
 
 def test_bce_loss_is_half_node_ce_half_stop_bce() -> None:

@@ -147,6 +147,41 @@ def test_goal_distances_and_plan_outcomes(dataset, train_config):
     )
 
 
+def test_goal_nodes_are_the_nodes_a_plan_may_end_at_and_succeed(dataset, train_config):
+    cfg = train_config(dataset)
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    args = (source, "val_seen", ("ag", "predefined"), build_extractor(cfg.features))
+    data = load_planner_data(*args, cfg.features.cache_dir, max_tokens=50, goal_nodes=True)
+    sizes = []
+    for row, sample in enumerate(data.samples):
+        topo, radius = data.topo(row), sample.episode.goal_radius
+        field = data.plan_goal_distances(row, np.arange(topo.num_nodes))  # SR's distances
+        near = data.goal_nodes[row].numpy()
+        assert near[sample.path[-1]] and ((field < radius) | ~near).all()
+        # the grid distance runs at most 8 % long: every node well inside the radius is in
+        assert near[field < radius / 1.08 - 0.1].all()
+        sizes.append(near.sum())
+    assert max(sizes) > 1
+    rows, batch = next(data.batches(4))
+    marked = batch[keys.EXPERT_GOAL_NODES]
+    assert marked.dtype == torch.bool and not (marked & ~batch[keys.MAP_NODE_MASK]).any()
+    for i, row in enumerate(rows):
+        assert marked[i, : data.topo(row).num_nodes].tolist() == data.goal_nodes[row].tolist()
+    plain = load_planner_data(*args, cfg.features.cache_dir, max_tokens=50)
+    assert plain.goal_nodes is None and keys.EXPERT_GOAL_NODES not in plain.collate([0]).keys(True)
+
+
+@pytest.mark.parametrize("extra", [{"variant": "gnn"}, {"goal_loss_weight": 0.5}])
+def test_radius_goal_target_trains_on_the_nodes_near_each_goal(
+    dataset, train_config, tmp_path, extra
+):
+    planner = tiny_planner(goal_target="radius", **extra)
+    cfg = train_config(dataset, planner=planner, epochs=1, export=str(tmp_path / "model.pt"))
+    summary = train_planner(cfg, open_dataset(cfg.dataset, cfg.maps_cache), tmp_path, seed=0)
+    assert np.isfinite(summary["final_train_loss"]) and np.isfinite(summary["final_val_loss"])
+    assert load_planner(tmp_path / "model.pt")[1].goal_target == "radius"
+
+
 def test_warmup_linear_schedule():
     f = warmup_linear(4, 10)
     assert [round(f(s), 3) for s in range(11)] == [

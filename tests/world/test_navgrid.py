@@ -53,6 +53,20 @@ def test_distance_field_is_cached_and_read_only():
         f[0, 0] = 1.0
 
 
+def test_near_distances_are_the_distance_field_below_the_radius():
+    g = corridor_grid()
+    goal = np.array([0.5, 1.5])  # above the wall: the points below it are far round its end
+    ij = np.stack(np.nonzero(g.free), 1)[::7]
+    points = g.to_world(ij)
+    field = g.distance_field(goal)[ij[:, 0], ij[:, 1]]
+    near = g.near_distances(goal, points, 0.8)
+    inside = field < 0.8
+    assert inside.sum() > 10 and (~inside).sum() > 10
+    np.testing.assert_allclose(near[inside], field[inside])
+    assert np.isinf(near[~inside]).all()
+    assert np.isinf(g.near_distances(goal, np.array([[9.0, 9.0]]), 0.8)).all()  # off the grid
+
+
 def test_sampling_and_components():
     free = np.zeros((30, 30), dtype=bool)
     free[2:20, 2:20] = True  # big

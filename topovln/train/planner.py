@@ -442,10 +442,13 @@ def train_planner(
         load = time.perf_counter()
         cache, tokens, nodes = config.features.cache_dir, pcfg.max_instr_len, pcfg.n_traj_positions
         houses = first_train_houses(source, config.train_houses)
-        train = load_planner_data(source, "train", kinds, extractor, cache, tokens, nodes, houses)
+        near = pcfg.goal_target == "radius"  # the losses read the nodes near each goal
+        train = load_planner_data(
+            source, "train", kinds, extractor, cache, tokens, nodes, houses, goal_nodes=near
+        )
         val_houses = houses if config.val_split in ("train", "val_seen") else None
         val = load_planner_data(
-            source, config.val_split, kinds, extractor, cache, tokens, nodes, val_houses
+            source, config.val_split, kinds, extractor, cache, tokens, nodes, val_houses, near
         )
         load_s = time.perf_counter() - load
 

@@ -129,6 +129,7 @@ class PlannerData:
         maps: Mapping[tuple[str, str], MapTensors],
         grids: Mapping[str, NavGrid],
         skipped: Mapping[str, int] | None = None,
+        goal_nodes: bool = False,
     ) -> None:
         self.samples = list(samples)
         self.maps = dict(maps)
@@ -147,6 +148,8 @@ class PlannerData:
                     f"indexes past the {n} nodes of map {s.map_key}"
                 )
         self._goal_dist: dict[int, dict[int, float]] = {}
+        # bool [N] per sample when asked for: what collate puts under keys.EXPERT_GOAL_NODES
+        self.goal_nodes = [self.near_goal(r) for r in range(len(self))] if goal_nodes else None
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -158,9 +161,21 @@ class PlannerData:
     def topo(self, row: int) -> TopoMap:
         return self.maps[self.samples[row].map_key].topo
 
+    def near_goal(self, row: int) -> torch.Tensor:
+        """bool [N]: the nodes of sample `row`'s map whose grid distance to the goal
+        (NavGrid.near_distances, up to 8 % longer than the geodesic) is below the episode's goal
+        radius, and its path's last node (always)."""
+        sample, topo = self.samples[row], self.topo(row)
+        goal = np.asarray(sample.episode.goal_position, dtype=np.float64)
+        grid, radius = self.grids[sample.episode.scene_id], sample.episode.goal_radius
+        near = torch.from_numpy(grid.near_distances(goal, topo.positions, radius) < radius)
+        near[sample.path[-1]] = True
+        return near
+
     def collate(self, rows: Sequence[int]) -> TensorDict:
         """Padded batch: MAP_* keys, INSTR_* keys, PLAN_TARGET (-1 padded), PLAN_START and
-        EPISODE_ID, batch size [len(rows)]."""
+        EPISODE_ID, batch size [len(rows)]; EXPERT_GOAL_NODES (False padded) too where the data
+        was loaded with ``goal_nodes``."""
         samples = [self.samples[int(r)] for r in rows]
         if not samples:
             raise ValueError("PlannerData.collate: no rows")
@@ -174,6 +189,9 @@ class PlannerData:
 
         tokens = [torch.tensor(s.tokens, dtype=torch.int64) for s in samples]
         paths = [torch.tensor(s.path, dtype=torch.int64) for s in samples]
+        extra = {}
+        if self.goal_nodes is not None:
+            extra[keys.EXPERT_GOAL_NODES] = pad([self.goal_nodes[int(r)] for r in rows], False)
         return TensorDict(
             {
                 keys.MAP_NODE_FEAT: pad([m.node_feat for m in maps], 0.0),
@@ -186,6 +204,7 @@ class PlannerData:
                 PLAN_TARGET: pad(paths, -1),
                 PLAN_START: torch.stack([p[0] for p in paths]),
                 keys.EPISODE_ID: torch.tensor([s.episode.episode_id for s in samples]),
+                **extra,
             },
             batch_size=[len(samples)],
         )
@@ -293,9 +312,11 @@ def load_planner_data(
     max_tokens: int,
     max_path_nodes: int | None = None,
     scenes: Collection[str] | None = None,
+    goal_nodes: bool = False,
 ) -> PlannerData:
     """The split's samples for `kinds` (only those in ``scenes`` where given), with cached node
-    features from `extractor`."""
+    features from `extractor`; `goal_nodes` adds each sample's nodes near the goal
+    (`PlannerData.near_goal`) to its batches."""
     missing = sorted(set(kinds) - set(source.kinds))
     if missing:
         raise ValueError(
@@ -316,4 +337,4 @@ def load_planner_data(
         for kind in kinds:
             feat = dataset_map_features(source, scene, kind, extractor, cache_dir)
             maps[(scene, kind)] = MapTensors.of(topos[kind], feat)
-    return PlannerData(samples, maps, grids, skipped)
+    return PlannerData(samples, maps, grids, skipped, goal_nodes)

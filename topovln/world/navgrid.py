@@ -282,6 +282,29 @@ class NavGrid:
         out[..., inside] = fields[..., cells[inside, 0], cells[inside, 1]]
         return out
 
+    def near_distances(self, goal: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
+        """:meth:`distance_field` values [M] of ``points`` [M, 2] that are below ``radius``
+        metres, inf for the others, at a cost that does not grow with the house: the field is
+        computed on the window of ``radius`` around the goal's cell, which every path shorter
+        than ``radius`` stays in (the one-goal cache is left alone).
+
+        Example:
+            >>> # grid.near_distances(goal, topo.positions, 3.0) < 3.0: the nodes near the goal
+        """
+        gi, gj = self._goal_cell(goal)
+        r = math.ceil(radius / self.cell) + 1
+        i0, j0 = max(gi - r, 0), max(gj - r, 0)
+        free = self.free[i0 : gi + r + 1, j0 : gj + r + 1]
+        mcp = MCP_Geometric(np.where(free, 1.0, np.inf), fully_connected=True)
+        window = mcp.find_costs([(gi - i0, gj - j0)])[0] * self.cell
+        window[~free] = np.inf
+        cells = self.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2)) - (i0, j0)
+        inside = (cells >= 0).all(1) & (cells < np.array(free.shape)).all(1)
+        out = np.full(len(cells), np.inf)
+        out[inside] = window[cells[inside, 0], cells[inside, 1]]
+        out[out >= radius] = np.inf
+        return out
+
     def field_distances(
         self, points: np.ndarray, goal: np.ndarray, radius: float
     ) -> tuple[np.ndarray, np.ndarray]:

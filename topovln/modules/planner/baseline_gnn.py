@@ -14,11 +14,11 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 
-from topovln.modules.planner.batch import PlannerInputs, target_path
+from topovln.modules.planner.batch import PlannerInputs, goal_nodes, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.decoding import goal_plans
 from topovln.modules.planner.gnn import GNN
-from topovln.modules.planner.loss import Means, goal_loss, mean_of
+from topovln.modules.planner.loss import Means, goal_hits, goal_loss
 from topovln.modules.planner.transformer import LanguageEncoder, mean_pool
 
 
@@ -27,7 +27,9 @@ class GoalOutput:
     """Goal classification of a batch with ground-truth paths."""
 
     loss: torch.Tensor  # scalar: loss_terms.value()
-    accuracy: torch.Tensor  # scalar: share of samples whose top node is the path's last node
+    # scalar: share of samples whose top node is the path's last node (goal_target "radius":
+    # one of the nodes near the goal)
+    accuracy: torch.Tensor
     loss_terms: Means  # the loss as totals and counts (what data-parallel training reduces)
     accuracy_terms: Means  # the accuracy likewise
     goal_logits: torch.Tensor  # float [B, N], -inf at padded nodes
@@ -72,13 +74,17 @@ class GNNPlanner(nn.Module):
     def forward_teacher_forced(
         self, batch: TensorDictBase, prefixes: int = 0, draw: torch.Tensor | None = None
     ) -> GoalOutput:
-        """Goal loss against the last node of the ground-truth path ("expert", "plan"); one
-        prediction per episode, so `prefixes` and `draw` (CMTP's step sampling) do not apply."""
+        """Goal loss against the last node of the ground-truth path ("expert", "plan"), or the
+        nodes near the goal ("expert", "goal_nodes") with goal_target "radius"; one prediction
+        per episode, so `prefixes` and `draw` (CMTP's step sampling) do not apply."""
         inputs = PlannerInputs.from_tensordict(batch)
         path = target_path(batch, inputs.node_mask)
         goal = path.gather(1, ((path >= 0).sum(1, keepdim=True) - 1)).squeeze(1)
+        near = None
+        if self.config.goal_target == "radius":
+            near = goal_nodes(batch, inputs.node_mask, goal)
         logits = self(inputs)
-        loss, hits = goal_loss(logits, goal), mean_of((logits.argmax(1) == goal).float())
+        loss, hits = goal_loss(logits, goal, near), goal_hits(logits, goal, near)
         return GoalOutput(
             loss=loss.value(),
             accuracy=hits.value(),

@@ -11,6 +11,7 @@ from topovln import keys
 
 PLAN_START = keys.PLAN_START
 PLAN_TARGET = keys.EXPERT_PLAN
+GOAL_NODES = keys.EXPERT_GOAL_NODES
 
 MAP_INPUT_KEYS = (
     keys.MAP_NODE_FEAT,
@@ -109,6 +110,23 @@ def target_path(td: TensorDictBase, node_mask: torch.Tensor) -> torch.Tensor:
     if PLAN_START in td.keys(True) and not torch.equal(td.get(PLAN_START), path[:, 0]):
         raise ValueError(f"{PLAN_START} differs from the first node of {PLAN_TARGET}")
     return path[:, : int(valid.sum(1).max())]
+
+
+def goal_nodes(td: TensorDictBase, node_mask: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """GOAL_NODES as bool [B, N], checked: on valid nodes only, each row holding its `goal`
+    (the path's last node, int64 [B])."""
+    if GOAL_NODES not in td.keys(True):
+        raise KeyError(
+            f"goal_target='radius' needs the nodes near each goal {GOAL_NODES} (planner data "
+            "loaded with goal_nodes=True)"
+        )
+    near = td.get(GOAL_NODES)
+    _expect(near, str(GOAL_NODES), torch.bool, tuple(node_mask.shape))
+    if (near & ~node_mask).any() or not near.gather(1, goal[:, None]).all():
+        raise ValueError(
+            f"{GOAL_NODES}: rows must mark valid nodes, their path's last one included"
+        )
+    return near
 
 
 def _expect(t: torch.Tensor, name: str, dtype: torch.dtype, shape: tuple[int | None, ...]) -> None:

@@ -21,8 +21,9 @@ Design choices the paper leaves open:
 - cmtp scores [STOP] with the node head (softmax over N + 1 tokens); cmtp_bce reads a separate
   sigmoid logit from the [STOP] token through its own linear head.
 - With goal_loss_weight > 0 (an addition to the paper), a second linear head scores every node
-  token as the path's goal at every step; training reads it, and decoding with goal_decoding
-  (the shortest path to its choice after the first step).
+  token as the path's goal (its last node, or with goal_target "radius" any node near the
+  goal) at every step; training reads it, and decoding with goal_decoding (the shortest path
+  to its choice after the first step).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from torch import nn
 from topovln.maps.reachability import DISTANCE_BINS, N_DIRECTIONS
 from topovln.modules.planner import decoding
 from topovln.modules.planner.actions import action_log_probs, choose_actions
-from topovln.modules.planner.batch import PlannerInputs, target_path
+from topovln.modules.planner.batch import PlannerInputs, goal_nodes, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import Means, goal_loss, mean_of, step_loss
@@ -335,9 +336,13 @@ class CMTP(nn.Module):
         loss = step_loss(
             variant, out.node_logits, out.stop_logit, last, target, self.config.stop_bce_weight
         )
-        if out.goal_logits is not None:  # every step also scores the path's last node
-            goal = path[row, length[row] - 1]
-            loss = loss.plus(goal_loss(out.goal_logits, goal), self.config.goal_loss_weight)
+        if out.goal_logits is not None:  # every step also scores the path's goal
+            goal = path.gather(1, (length - 1)[:, None]).squeeze(1)
+            near = None
+            if self.config.goal_target == "radius":
+                near = goal_nodes(batch, inputs.node_mask, goal)[row]
+            goal_terms = goal_loss(out.goal_logits, goal[row], near)
+            loss = loss.plus(goal_terms, self.config.goal_loss_weight)
         hits = mean_of(
             (choose_actions(variant, out.node_logits, out.stop_logit, last) == target).float()
         )

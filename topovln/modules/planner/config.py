@@ -10,6 +10,8 @@ from topovln.presets import preset_with_overrides
 VARIANTS = ("cmtp", "cmtp_bce", "cmtp_r", "cmtp_ns", "gnn")
 # Variants whose action space has a [STOP] token appended to the map sequence.
 STOP_TOKEN_VARIANTS = ("cmtp", "cmtp_bce")
+# What the goal losses (the GNN baseline's, the cmtp variants' goal head) count as the goal.
+GOAL_TARGETS = ("last_node", "radius")
 
 
 @dataclass(frozen=True)
@@ -107,6 +109,13 @@ class PlannerConfig:
     # target; here it asks the cross-modal layers to ground the whole instruction in the nodes at
     # every step, not only the next node. Training only: plans are decoded as without it.
     goal_loss_weight: float = 0.0
+    # What a goal loss (the GNN baseline's, or the goal head's with goal_loss_weight > 0) counts
+    # as the goal: "last_node", the ground-truth path's last node (the paper's GNN baseline), or
+    # "radius" (not in the paper), every node a plan may end at and succeed (its grid distance to
+    # the goal below the episode's goal radius, the last node always: keys.EXPERT_GOAL_NODES),
+    # scored by the log of the probability on them together. The success radius holds 4-7
+    # nodes on average; "last_node" penalises the choice of any but one of them.
+    goal_target: str = "last_node"
     # Decode by the goal head (needs goal_loss_weight > 0; not in the paper): the plan is the
     # fewest-hop path over the edges from the start to the reachable node that the goal head
     # scores highest at the first step, as the GNN baseline decodes. A diagnostic that parts
@@ -152,6 +161,15 @@ class PlannerConfig:
         if not (isinstance(self.goal_loss_weight, (int, float)) and self.goal_loss_weight >= 0):
             raise ValueError(
                 f"PlannerConfig.goal_loss_weight={self.goal_loss_weight!r}: must be a number >= 0"
+            )
+        if self.goal_target not in GOAL_TARGETS:
+            raise ValueError(
+                f"PlannerConfig.goal_target={self.goal_target!r}: expected one of {GOAL_TARGETS}"
+            )
+        if self.goal_target != "last_node" and self.variant != "gnn" and not self.goal_loss_weight:
+            raise ValueError(
+                f"PlannerConfig.goal_target={self.goal_target!r}: variant {self.variant!r} has a "
+                "goal loss only with goal_loss_weight > 0"
             )
         if self.goal_decoding and not self.goal_loss_weight:
             raise ValueError(

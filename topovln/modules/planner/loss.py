@@ -85,7 +85,26 @@ def step_loss(
     return mean_of(-lp.gather(1, target[:, None]).squeeze(1))
 
 
-def goal_loss(goal_logits: torch.Tensor, goal: torch.Tensor) -> Means:
-    """Cross entropy over nodes [B, N] (-inf at padding) of the goal node [B]: the GNN
-    baseline's loss, and the cmtp variants' goal loss (`PlannerConfig.goal_loss_weight`)."""
-    return mean_of(F.cross_entropy(goal_logits, goal, reduction="none"))
+def goal_loss(
+    goal_logits: torch.Tensor, goal: torch.Tensor, near: torch.Tensor | None = None
+) -> Means:
+    """The GNN baseline's loss, and the cmtp variants' goal loss (`PlannerConfig.goal_loss_weight`)
+    over goal_logits [B, N] (-inf at padding): cross entropy of the goal node [B]; with `near`
+    (bool [B, N], goal_target="radius"), -log of the probability on its nodes together.
+
+    Example:
+        >>> logits, near = torch.zeros(1, 4), torch.tensor([[True, True, False, False]])
+        >>> round(float(goal_loss(logits, torch.tensor([0]), near).value()), 4)  # -log(2 / 4)
+        0.6931
+    """
+    if near is None:
+        return mean_of(F.cross_entropy(goal_logits, goal, reduction="none"))
+    total = torch.logsumexp(goal_logits, 1)
+    return mean_of(total - torch.logsumexp(goal_logits.masked_fill(~near, -torch.inf), 1))
+
+
+def goal_hits(goal_logits: torch.Tensor, goal: torch.Tensor, near: torch.Tensor | None) -> Means:
+    """Share of rows whose top-scoring node is the goal node, or (with `near`) one of its nodes."""
+    top = goal_logits.argmax(1)
+    hit = top == goal if near is None else near.gather(1, top[:, None]).squeeze(1)
+    return mean_of(hit.float())
