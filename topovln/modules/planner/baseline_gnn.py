@@ -14,7 +14,7 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 
-from topovln.modules.planner.batch import PlannerInputs, goal_nodes, target_path
+from topovln.modules.planner.batch import PlannerInputs, path_goals, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.decoding import goal_plans
 from topovln.modules.planner.gnn import GNN
@@ -79,10 +79,7 @@ class GNNPlanner(nn.Module):
         per episode, so `prefixes` and `draw` (CMTP's step sampling) do not apply."""
         inputs = PlannerInputs.from_tensordict(batch)
         path = target_path(batch, inputs.node_mask)
-        goal = path.gather(1, ((path >= 0).sum(1, keepdim=True) - 1)).squeeze(1)
-        near = None
-        if self.config.goal_target == "radius":
-            near = goal_nodes(batch, inputs.node_mask, goal)
+        goal, near = path_goals(batch, path, inputs.node_mask, self.config.goal_target)
         logits = self(inputs)
         loss, hits = goal_loss(logits, goal, near), goal_hits(logits, goal, near)
         return GoalOutput(

@@ -112,6 +112,16 @@ def target_path(td: TensorDictBase, node_mask: torch.Tensor) -> torch.Tensor:
     return path[:, : int(valid.sum(1).max())]
 
 
+def path_goals(
+    td: TensorDictBase, path: torch.Tensor, node_mask: torch.Tensor, goal_target: str
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """What a goal loss scores (`PlannerConfig.goal_target`): each path's last node (int64 [B])
+    and, for "radius", the nodes near its goal (`goal_nodes`; None for "last_node")."""
+    goal = path.gather(1, ((path >= 0).sum(1, keepdim=True) - 1)).squeeze(1)
+    near = goal_nodes(td, node_mask, goal) if goal_target == "radius" else None
+    return goal, near
+
+
 def goal_nodes(td: TensorDictBase, node_mask: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
     """GOAL_NODES as bool [B, N], checked: on valid nodes only, each row holding its `goal`
     (the path's last node, int64 [B])."""

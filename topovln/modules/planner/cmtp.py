@@ -37,7 +37,7 @@ from torch import nn
 from topovln.maps.reachability import DISTANCE_BINS, N_DIRECTIONS
 from topovln.modules.planner import decoding
 from topovln.modules.planner.actions import action_log_probs, choose_actions
-from topovln.modules.planner.batch import PlannerInputs, goal_nodes, target_path
+from topovln.modules.planner.batch import PlannerInputs, path_goals, target_path
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import Means, goal_loss, mean_of, step_loss
@@ -337,11 +337,8 @@ class CMTP(nn.Module):
             variant, out.node_logits, out.stop_logit, last, target, self.config.stop_bce_weight
         )
         if out.goal_logits is not None:  # every step also scores the path's goal
-            goal = path.gather(1, (length - 1)[:, None]).squeeze(1)
-            near = None
-            if self.config.goal_target == "radius":
-                near = goal_nodes(batch, inputs.node_mask, goal)[row]
-            goal_terms = goal_loss(out.goal_logits, goal[row], near)
+            goal, near = path_goals(batch, path, inputs.node_mask, self.config.goal_target)
+            goal_terms = goal_loss(out.goal_logits, goal[row], None if near is None else near[row])
             loss = loss.plus(goal_terms, self.config.goal_loss_weight)
         hits = mean_of(
             (choose_actions(variant, out.node_logits, out.stop_logit, last) == target).float()
