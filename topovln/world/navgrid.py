@@ -246,9 +246,14 @@ class NavGrid:
         """Geodesic metres from every cell to cell ``goal_ij`` (inf off the free space)."""
         if self._mcp is None:
             self._mcp = MCP_Geometric(np.where(self.free, 1.0, np.inf), fully_connected=True)
-        cost, _ = self._mcp.find_costs([goal_ij])
-        field = cost * self.cell
-        field[~self.free] = np.inf
+        return self._field_of(self._mcp, self.free, goal_ij)
+
+    def _field_of(
+        self, mcp: MCP_Geometric, free: np.ndarray, goal_ij: tuple[int, int]
+    ) -> np.ndarray:
+        """Metres from every cell of ``free`` (the array ``mcp`` searches) to ``goal_ij``."""
+        field = mcp.find_costs([goal_ij])[0] * self.cell
+        field[~free] = np.inf
         return field
 
     def _run(self, goal_ij: tuple[int, int]) -> np.ndarray:
@@ -273,11 +278,13 @@ class NavGrid:
             out[n] = self._compute_field(self._goal_cell(goal))
         return out
 
-    def field_values(self, fields: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """Values of ``fields`` [..., H, W] at the cells of ``points`` [M, 2]: [..., M], inf
-        for points off the grid."""
-        cells = self.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2))
-        inside = (cells >= 0).all(1) & (cells < np.array(self.shape)).all(1)
+    def field_values(
+        self, fields: np.ndarray, points: np.ndarray, origin: tuple[int, int] = (0, 0)
+    ) -> np.ndarray:
+        """Values of ``fields`` [..., H', W'] at the cells of ``points`` [M, 2]: [..., M], inf
+        for points off them; ``origin`` is the grid cell of the fields' [0, 0] (a window)."""
+        cells = self.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2)) - origin
+        inside = (cells >= 0).all(1) & (cells < np.array(fields.shape[-2:])).all(1)
         out = np.full((*fields.shape[:-2], len(cells)), np.inf, dtype=np.float64)
         out[..., inside] = fields[..., cells[inside, 0], cells[inside, 1]]
         return out
@@ -296,12 +303,8 @@ class NavGrid:
         i0, j0 = max(gi - r, 0), max(gj - r, 0)
         free = self.free[i0 : gi + r + 1, j0 : gj + r + 1]
         mcp = MCP_Geometric(np.where(free, 1.0, np.inf), fully_connected=True)
-        window = mcp.find_costs([(gi - i0, gj - j0)])[0] * self.cell
-        window[~free] = np.inf
-        cells = self.to_cell(np.asarray(points, dtype=np.float64).reshape(-1, 2)) - (i0, j0)
-        inside = (cells >= 0).all(1) & (cells < np.array(free.shape)).all(1)
-        out = np.full(len(cells), np.inf)
-        out[inside] = window[cells[inside, 0], cells[inside, 1]]
+        window = self._field_of(mcp, free, (gi - i0, gj - j0))
+        out = self.field_values(window, points, origin=(i0, j0))
         out[out >= radius] = np.inf
         return out
 
