@@ -67,6 +67,10 @@ EXPERT_PLAN = ("expert", "plan")  # int64 [T], ground-truth node path (planner t
 # bool [N], the map nodes a plan may end at and succeed (grid distance to the goal below its
 # radius; the path's last node always): planner training with goal_target="radius"
 EXPERT_GOAL_NODES = ("expert", "goal_nodes")
+# int64 [N, N], entry [i, j]: the node after i on the map's shortest path (by edge length) from
+# node i to node j; j at i == j, -1 where j is unreachable or padded: recovery steps' targets
+# (planner training with recovery_loss_weight > 0)
+EXPERT_NEXT_HOP = ("expert", "next_hop")
 
 # --- the task (privileged: experts, metrics and evaluation only) ------------------------------
 TASK_KIND = ("task", "kind")  # int64 [1], index into the env's task kinds

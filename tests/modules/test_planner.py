@@ -134,6 +134,9 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"goal_loss_weight": 1.0, "goal_decoding": True, "beam_width": 3}, "beam_width=3"),
         ({"variant": "gnn", "goal_target": "near"}, "goal_target='near': expected one of"),
         ({"goal_target": "radius"}, "goal_target='radius': variant 'cmtp' .* goal_loss_weight"),
+        ({"recovery_loss_weight": -0.5}, "recovery_loss_weight=-0.5: must be a number >= 0"),
+        ({"variant": "gnn", "recovery_loss_weight": 1.0}, "'gnn' plans no steps to recover"),
+        ({"recovery_actions": "best"}, "recovery_actions='best': expected one of"),
     ],
 )
 def test_config_rejects_bad_values_naming_the_field(overrides, message) -> None:
@@ -570,6 +573,75 @@ def test_radius_goal_target_scores_the_probability_on_the_nodes_near_the_goal(va
     td.set(keys.EXPERT_GOAL_NODES, near & (torch.arange(near.shape[1]) != goal[:, None]))
     with pytest.raises(ValueError, match="goal_nodes.*last one included"):
         model.forward_teacher_forced(td)
+    with pytest.raises(KeyError, match="goal_nodes"):
+        model.forward_teacher_forced(td.exclude(keys.EXPERT_GOAL_NODES))
+
+
+def with_next_hops(td: TensorDict) -> TensorDict:
+    """The batch with ("expert", "next_hop") from fewest-hop paths over its valid edges."""
+    mask = td[keys.MAP_NODE_MASK]
+    b, n = mask.shape
+    hops = torch.full((b, n, n), -1, dtype=torch.int64)
+    for i in range(b):
+        graph = nx.DiGraph(valid_edges(td, i))
+        graph.add_nodes_from(range(int(mask[i].sum())))
+        for a, paths in nx.all_pairs_shortest_path(graph):
+            for j, nodes in paths.items():
+                hops[i, a, j] = nodes[1] if len(nodes) > 1 else j
+    return td.set(keys.EXPERT_NEXT_HOP, hops)
+
+
+@pytest.mark.parametrize(
+    ("variant", "actions"), [(v, "sampled") for v in CMTP_VARIANTS] + [("cmtp", "greedy")]
+)
+def test_recovery_steps_train_the_experts_action_after_the_models_own_mistakes(
+    variant, actions
+) -> None:
+    td, _, near = with_goal_nodes(with_next_hops(random_batch(5, b=6, pad=2)))
+    base = build_planner(cpu_config(variant=variant), seed=0).train()
+    recovery = {"recovery_loss_weight": 0.7, "recovery_actions": actions}
+    model = build_planner(cpu_config(variant=variant, **recovery), seed=0).train()
+    model.load_state_dict(base.state_dict())  # recovery steps add no weights
+    deviate = torch.rand(6, 5, generator=torch.Generator().manual_seed(0))
+    out = model.forward_teacher_forced(td, deviate=deviate)
+    plain = base.forward_teacher_forced(td)
+    # By hand: each trained step's action drawn by inverse CDF, the mistakes' expert targets.
+    path, hops, n = td[PLAN_TARGET], td[keys.EXPERT_NEXT_HOP], near.shape[1]
+    row, s = plain.step_mask.nonzero().unbind(1)
+    stop = None if plain.stop_logit is None else plain.stop_logit[row, s]
+    probs = action_log_probs(variant, plain.node_logits[row, s], stop, path[row, s]).exp()
+    greedy = choose_actions(variant, plain.node_logits[row, s], stop, path[row, s])
+    goal = path[row, (path >= 0).sum(1)[row] - 1]
+    prefixes, targets, rows = [], [], []
+    for k in range(len(row)):
+        cdf = probs[k].cumsum(0)
+        action = int((cdf <= deviate[row[k], s[k]] * cdf[-1]).sum())
+        action = int(greedy[k]) if actions == "greedy" else action
+        if action >= n or action == int(plain.target[row[k], s[k]]):
+            continue
+        expert = n if near[row[k], action] else int(hops[row[k], action, goal[k]])
+        if variant == "cmtp_ns" and expert == n:
+            continue
+        prefix = path[row[k], : s[k] + 1].tolist() + [action]
+        prefixes.append(prefix + [-1] * (6 - len(prefix)))
+        targets.append(expert)
+        rows.append(int(row[k]))
+    assert out.recovery_steps == len(rows) > 0
+    context = base.encode(PlannerInputs.from_tensordict(td)).select(torch.tensor(rows))
+    rec = base.step(context, torch.tensor(prefixes))
+    last = torch.tensor([p[max(i for i, v in enumerate(p) if v >= 0)] for p in prefixes])
+    terms = step_loss(variant, rec.node_logits, rec.stop_logit, last, torch.tensor(targets))
+    torch.testing.assert_close(out.loss, plain.loss + 0.7 * terms.value())
+    torch.testing.assert_close(out.accuracy, plain.accuracy)  # read on the path's steps only
+    # Evaluation mode trains no recovery steps; they need the next hops and the goal nodes.
+    evaluated = [
+        build_planner(cpu_config(variant=variant, **extra), seed=0).eval()
+        for extra in ({}, recovery)
+    ]
+    losses = [m.forward_teacher_forced(td).loss for m in evaluated]
+    torch.testing.assert_close(losses[1], losses[0])
+    with pytest.raises(KeyError, match="next_hop"):
+        model.forward_teacher_forced(td.exclude(keys.EXPERT_NEXT_HOP))
     with pytest.raises(KeyError, match="goal_nodes"):
         model.forward_teacher_forced(td.exclude(keys.EXPERT_GOAL_NODES))
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import networkx as nx
 import numpy as np
 import pytest
 import torch
@@ -182,6 +183,46 @@ def test_radius_goal_target_trains_on_the_nodes_near_each_goal(
     assert load_planner(tmp_path / "model.pt")[1].goal_target == "radius"
 
 
+def test_next_hops_are_the_first_steps_of_the_maps_shortest_paths(dataset, train_config):
+    cfg = train_config(dataset)
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    args = (source, "train", ("ag", "predefined"), build_extractor(cfg.features))
+    data = load_planner_data(*args, cfg.features.cache_dir, max_tokens=50, next_hops=True)
+    for key, table in data.next_hops.items():
+        topo = data.maps[key].topo
+        graph = topo.graph()
+        for i in range(0, topo.num_nodes, 3):
+            lengths = nx.single_source_dijkstra_path_length(graph, i, weight="length")
+            for j in range(topo.num_nodes):
+                hop = int(table[i, j])
+                if j not in lengths:
+                    assert hop == -1
+                elif i == j:
+                    assert hop == j
+                else:  # one edge on, then a shortest path: the length of one from i
+                    edge = graph.edges[i, hop]["length"]
+                    rest = nx.dijkstra_path_length(graph, hop, j, weight="length")
+                    assert edge + rest == pytest.approx(lengths[j], abs=1e-9)
+    rows, batch = next(data.batches(4))
+    hops = batch[keys.EXPERT_NEXT_HOP]
+    assert hops.dtype == torch.int64 and hops.shape[1] == hops.shape[2]
+    for i, row in enumerate(rows):
+        n = data.topo(row).num_nodes
+        assert torch.equal(hops[i, :n, :n], data.next_hops[data.samples[row].map_key])
+        assert (hops[i, n:] == -1).all() and (hops[i, :, n:] == -1).all()
+    plain = load_planner_data(*args, cfg.features.cache_dir, max_tokens=50)
+    assert plain.next_hops is None and keys.EXPERT_NEXT_HOP not in plain.collate([0]).keys(True)
+
+
+def test_recovery_steps_train_and_report_their_share(dataset, train_config, tmp_path):
+    planner = tiny_planner(recovery_loss_weight=1.0)
+    cfg = train_config(dataset, planner=planner, epochs=1, map_kind="both")
+    summary = train_planner(cfg, open_dataset(cfg.dataset, cfg.maps_cache), tmp_path, seed=0)
+    state = read_planner_checkpoint(tmp_path / "checkpoints" / "last.pt")
+    share = state["history"][-1]["train_recovery_share"]
+    assert 0 < share <= 1 and np.isfinite(summary["final_train_loss"])
+
+
 def test_warmup_linear_schedule():
     f = warmup_linear(4, 10)
     assert [round(f(s), 3) for s in range(11)] == [
@@ -215,11 +256,13 @@ def test_config_rejects_bad_values(dataset, train_config, overrides, message):
         train_config(dataset, **overrides)
 
 
-@pytest.mark.parametrize("variant", ["cmtp", "gnn"])
-def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, variant):
+@pytest.mark.parametrize(
+    ("variant", "extra"), [("cmtp", {}), ("gnn", {}), ("cmtp", {"recovery_loss_weight": 1.0})]
+)
+def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, variant, extra):
     cfg = train_config(
         dataset,
-        planner=tiny_planner(variant=variant),
+        planner=tiny_planner(variant=variant, **extra),
         epochs=3,
         map_kind="both",
         export=str(tmp_path / "export" / "model.pt"),
@@ -278,7 +321,7 @@ def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, 
     with pytest.raises(ValueError, match="already finished epoch 2 of epochs=3"):
         train_planner(replace(cfg, resume=str(ckpt / "last.pt")), source, tmp_path / "x", seed=0)
     other = replace(
-        cfg, planner=tiny_planner(variant=variant, d_ff=32), resume=str(ckpt / "last.pt")
+        cfg, planner=tiny_planner(variant=variant, d_ff=32, **extra), resume=str(ckpt / "last.pt")
     )
     with pytest.raises(ValueError, match="another planner config"):
         train_planner(other, source, tmp_path / "bad", seed=0)

@@ -28,6 +28,8 @@ import cv2
 import networkx as nx
 import numpy as np
 import torch
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
 from tensordict import TensorDict
 
 from topovln import keys
@@ -127,6 +129,21 @@ class TopoMap:
                 int(a), int(b), length=float(np.linalg.norm(self.positions[a] - self.positions[b]))
             )
         return g
+
+    def next_hops(self) -> np.ndarray:
+        """int64 [N, N]: entry [i, j] is the node after i on a shortest path (by edge length,
+        over the directed edges) from node i to node j; j at i == j, -1 where j is unreachable."""
+        n = self.num_nodes
+        a, b = self.edges.T if len(self.edges) else (np.zeros(0, int), np.zeros(0, int))
+        length = np.maximum(np.linalg.norm(self.positions[a] - self.positions[b], axis=1), 1e-9)
+        # Paths into each j are paths out of j over the reversed edges; the predecessor of i on
+        # such a path from j is the node after i on the way to j.
+        reverse = csr_matrix((length, (b, a)), shape=(n, n))
+        _, pred = shortest_path(reverse, directed=True, return_predecessors=True)
+        hops = pred.T.astype(np.int64)
+        hops[hops < 0] = -1
+        np.fill_diagonal(hops, np.arange(n))
+        return hops
 
     def neighbours(self, node: int) -> np.ndarray:
         return self.edges[self.edges[:, 0] == node, 1]

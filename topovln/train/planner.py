@@ -377,8 +377,14 @@ class TeacherForced(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, batch: Any, prefixes: int, draw: torch.Tensor | None) -> Any:
-        return self.model.forward_teacher_forced(batch, prefixes, draw)
+    def forward(
+        self,
+        batch: Any,
+        prefixes: int,
+        draw: torch.Tensor | None,
+        deviate: torch.Tensor | None = None,
+    ) -> Any:
+        return self.model.forward_teacher_forced(batch, prefixes, draw, deviate)
 
 
 def global_means(loss: Means, accuracy: Means) -> tuple[torch.Tensor, float, float]:
@@ -442,9 +448,19 @@ def train_planner(
         load = time.perf_counter()
         cache, tokens, nodes = config.features.cache_dir, pcfg.max_instr_len, pcfg.n_traj_positions
         houses = first_train_houses(source, config.train_houses)
+        recovery = bool(pcfg.recovery_loss_weight)  # its targets: near nodes and next hops
         near = pcfg.goal_target == "radius"  # the losses read the nodes near each goal
         train = load_planner_data(
-            source, "train", kinds, extractor, cache, tokens, nodes, houses, goal_nodes=near
+            source,
+            "train",
+            kinds,
+            extractor,
+            cache,
+            tokens,
+            nodes,
+            houses,
+            near or recovery,
+            recovery,
         )
         val_houses = houses if config.val_split in ("train", "val_seen") else None
         val = load_planner_data(
@@ -500,13 +516,19 @@ def train_planner(
         net.train()
         t0 = time.perf_counter()
         loss_sum = acc_sum = 0.0
+        steps_trained = recovered = 0
         for rows in train.batch_rows(config.batch_size, rng, config.bucket_pool, min_last):
             mine = distributed.shard(len(rows))
-            draw = None
+            longest = max(len(train.samples[r].path) for r in rows)
+            draw = deviate = None
             if prefixes:  # the plan steps trained, drawn for the global batch
-                longest = max(len(train.samples[r].path) for r in rows)
                 draw = torch.from_numpy(rng.random((len(rows), longest))[mine])
-            out = net(train.collate(rows[mine]).to(device), prefixes, draw)
+            if recovery and pcfg.recovery_actions == "sampled":  # its own actions, likewise
+                deviate = torch.from_numpy(rng.random((len(rows), longest))[mine])
+            out = net(train.collate(rows[mine]).to(device), prefixes, draw, deviate)
+            if recovery:
+                steps_trained += int(out.step_mask.sum())
+                recovered += out.recovery_steps
             rank_loss, loss, acc = global_means(out.loss_terms, out.accuracy_terms)
             opt.zero_grad()
             rank_loss.backward()
@@ -529,6 +551,8 @@ def train_planner(
             "train_loss": loss_sum / len(train),
             "train_accuracy": acc_sum / len(train),
             "epoch_s": epoch_s,
+            # recovery steps per teacher-forced step (this rank's share of each batch)
+            **({"train_recovery_share": recovered / max(steps_trained, 1)} if recovery else {}),
             **{f"val_{k}": v for k, v in distributed.broadcast(scores).items()},
         }
         history.append(metrics)

@@ -130,6 +130,7 @@ class PlannerData:
         grids: Mapping[str, NavGrid],
         skipped: Mapping[str, int] | None = None,
         goal_nodes: bool = False,
+        next_hops: bool = False,
     ) -> None:
         self.samples = list(samples)
         self.maps = dict(maps)
@@ -150,6 +151,12 @@ class PlannerData:
         self._goal_dist: dict[int, dict[int, float]] = {}
         # bool [N] per sample when asked for: what collate puts under keys.EXPERT_GOAL_NODES
         self.goal_nodes = [self.near_goal(r) for r in range(len(self))] if goal_nodes else None
+        # int64 [N, N] per map when asked for (TopoMap.next_hops): keys.EXPERT_NEXT_HOP
+        self.next_hops = (
+            {k: torch.from_numpy(m.topo.next_hops()) for k, m in self.maps.items()}
+            if next_hops
+            else None
+        )
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -174,8 +181,9 @@ class PlannerData:
 
     def collate(self, rows: Sequence[int]) -> TensorDict:
         """Padded batch: MAP_* keys, INSTR_* keys, PLAN_TARGET (-1 padded), PLAN_START and
-        EPISODE_ID, batch size [len(rows)]; EXPERT_GOAL_NODES (False padded) too where the data
-        was loaded with ``goal_nodes``."""
+        EPISODE_ID, batch size [len(rows)]; EXPERT_GOAL_NODES (False padded) and
+        EXPERT_NEXT_HOP (-1 padded) too where the data was loaded with ``goal_nodes`` and
+        ``next_hops``."""
         samples = [self.samples[int(r)] for r in rows]
         if not samples:
             raise ValueError("PlannerData.collate: no rows")
@@ -192,6 +200,13 @@ class PlannerData:
         extra = {}
         if self.goal_nodes is not None:
             extra[keys.EXPERT_GOAL_NODES] = pad([self.goal_nodes[int(r)] for r in rows], False)
+        if self.next_hops is not None:
+            n = max(m.topo.num_nodes for m in maps)
+            hops = torch.full((len(samples), n, n), -1, dtype=torch.int64)
+            for i, s in enumerate(samples):
+                table = self.next_hops[s.map_key]
+                hops[i, : len(table), : len(table)] = table
+            extra[keys.EXPERT_NEXT_HOP] = hops
         return TensorDict(
             {
                 keys.MAP_NODE_FEAT: pad([m.node_feat for m in maps], 0.0),
@@ -313,10 +328,12 @@ def load_planner_data(
     max_path_nodes: int | None = None,
     scenes: Collection[str] | None = None,
     goal_nodes: bool = False,
+    next_hops: bool = False,
 ) -> PlannerData:
     """The split's samples for `kinds` (only those in ``scenes`` where given), with cached node
     features from `extractor`; `goal_nodes` adds each sample's nodes near the goal
-    (`PlannerData.near_goal`) to its batches."""
+    (`PlannerData.near_goal`) to its batches, `next_hops` its map's shortest-path next hops
+    (`TopoMap.next_hops`)."""
     missing = sorted(set(kinds) - set(source.kinds))
     if missing:
         raise ValueError(
@@ -337,4 +354,4 @@ def load_planner_data(
         for kind in kinds:
             feat = dataset_map_features(source, scene, kind, extractor, cache_dir)
             maps[(scene, kind)] = MapTensors.of(topos[kind], feat)
-    return PlannerData(samples, maps, grids, skipped, goal_nodes)
+    return PlannerData(samples, maps, grids, skipped, goal_nodes, next_hops)

@@ -72,11 +72,16 @@ class GNNPlanner(nn.Module):
         return self.head(nodes).squeeze(-1).masked_fill(~inputs.node_mask, -torch.inf)
 
     def forward_teacher_forced(
-        self, batch: TensorDictBase, prefixes: int = 0, draw: torch.Tensor | None = None
+        self,
+        batch: TensorDictBase,
+        prefixes: int = 0,
+        draw: torch.Tensor | None = None,
+        deviate: torch.Tensor | None = None,
     ) -> GoalOutput:
         """Goal loss against the last node of the ground-truth path ("expert", "plan"), or the
         nodes near the goal ("expert", "goal_nodes") with goal_target "radius"; one prediction
-        per episode, so `prefixes` and `draw` (CMTP's step sampling) do not apply."""
+        per episode, so `prefixes`, `draw` and `deviate` (CMTP's step sampling and recovery
+        steps) do not apply."""
         inputs = PlannerInputs.from_tensordict(batch)
         path = target_path(batch, inputs.node_mask)
         goal, near = path_goals(batch, path, inputs.node_mask, self.config.goal_target)

@@ -12,6 +12,7 @@ from topovln import keys
 PLAN_START = keys.PLAN_START
 PLAN_TARGET = keys.EXPERT_PLAN
 GOAL_NODES = keys.EXPERT_GOAL_NODES
+NEXT_HOP = keys.EXPERT_NEXT_HOP
 
 MAP_INPUT_KEYS = (
     keys.MAP_NODE_FEAT,
@@ -137,6 +138,26 @@ def goal_nodes(td: TensorDictBase, node_mask: torch.Tensor, goal: torch.Tensor) 
             f"{GOAL_NODES}: rows must mark valid nodes, their path's last one included"
         )
     return near
+
+
+def next_hops(td: TensorDictBase, node_mask: torch.Tensor) -> torch.Tensor:
+    """NEXT_HOP as int64 [B, N, N], checked: -1 or a valid node of the row's map."""
+    if NEXT_HOP not in td.keys(True):
+        raise KeyError(
+            f"recovery steps need the maps' shortest-path next hops {NEXT_HOP} (planner data "
+            "loaded with next_hops=True)"
+        )
+    hop = td.get(NEXT_HOP)
+    b, n = node_mask.shape
+    _expect(hop, str(NEXT_HOP), torch.int64, (b, n, n))
+    valid = hop >= 0
+    if (
+        (hop < -1).any()
+        or (hop >= n).any()
+        or not node_mask.gather(1, hop.clamp(min=0).flatten(1)).view(b, n, n)[valid].all()
+    ):
+        raise ValueError(f"{NEXT_HOP}: entries must be -1 or valid nodes of their map")
+    return hop
 
 
 def _expect(t: torch.Tensor, name: str, dtype: torch.dtype, shape: tuple[int | None, ...]) -> None:

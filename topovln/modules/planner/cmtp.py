@@ -24,6 +24,9 @@ Design choices the paper leaves open:
   token as the path's goal (its last node, or with goal_target "radius" any node near the
   goal) at every step; training reads it, and decoding with goal_decoding (the shortest path
   to its choice after the first step).
+- With recovery_loss_weight > 0 (an addition to the paper), training also runs one step from
+  each prefix that a sampled mistake of the model's own leaves off the path (DAgger's expert
+  labels from the map's shortest paths): `CMTP.forward_teacher_forced`.
 """
 
 from __future__ import annotations
@@ -31,13 +34,20 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 import torch
+import torch.nn.functional as F
 from tensordict import TensorDictBase
 from torch import nn
 
 from topovln.maps.reachability import DISTANCE_BINS, N_DIRECTIONS
 from topovln.modules.planner import decoding
 from topovln.modules.planner.actions import action_log_probs, choose_actions
-from topovln.modules.planner.batch import PlannerInputs, path_goals, target_path
+from topovln.modules.planner.batch import (
+    PlannerInputs,
+    goal_nodes,
+    next_hops,
+    path_goals,
+    target_path,
+)
 from topovln.modules.planner.config import PlannerConfig
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import Means, goal_loss, mean_of, step_loss
@@ -99,6 +109,7 @@ class TeacherForcedOutput:
     stop_logit: torch.Tensor | None  # float [B, T]
     target: torch.Tensor  # int64 [B, T]: target action (N = stop), -1 at padded steps
     step_mask: torch.Tensor  # bool [B, T]
+    recovery_steps: int = 0  # steps trained from off-path prefixes (recovery_loss_weight > 0)
 
 
 def hop_distances(adjacency: torch.Tensor, bins: int) -> torch.Tensor:
@@ -290,7 +301,11 @@ class CMTP(nn.Module):
         return self.step(self.encode(inputs), prefix, return_attention)
 
     def forward_teacher_forced(
-        self, batch: TensorDictBase, prefixes: int = 0, draw: torch.Tensor | None = None
+        self,
+        batch: TensorDictBase,
+        prefixes: int = 0,
+        draw: torch.Tensor | None = None,
+        deviate: torch.Tensor | None = None,
     ) -> TeacherForcedOutput:
         """The steps of the ground-truth paths (key ("expert", "plan")) in one batched pass.
 
@@ -303,6 +318,15 @@ class CMTP(nn.Module):
         are the random keys that pick them (each path's `prefixes` lowest); None draws them
         here. A trainer that shards a batch over ranks draws them for the whole batch and passes
         each rank its rows, so the steps trained do not depend on the number of ranks.
+
+        With config.recovery_loss_weight > 0, in training mode, each trained step also draws the
+        model's next action from its own distribution (`deviate`, float [B, >= T] uniform, by
+        inverse CDF; None draws here), or takes its most likely one (recovery_actions "greedy",
+        `deviate` unread); where that is a node other than the target, the prefix
+        extended by it is trained once more, its target the expert's action there (stop where
+        the node is near the goal, keys.EXPERT_GOAL_NODES; else the next node of the map's
+        shortest path to the path's last node, keys.EXPERT_NEXT_HOP); that step loss joins at
+        the weight. The goal loss reads the ground-truth prefixes only.
         """
         inputs = PlannerInputs.from_tensordict(batch)
         b, n = inputs.node_mask.shape
@@ -319,7 +343,8 @@ class CMTP(nn.Module):
             step_mask = step_mask & (rank < prefixes)
         row, s = step_mask.nonzero().unbind(1)
         prefix = path[row].masked_fill(steps[None] > s[:, None], -1)
-        out = self.step(self.encode(inputs).select(row), prefix)
+        context = self.encode(inputs)
+        out = self.step(context.select(row), prefix)
         nxt = path[row, (s + 1).clamp(max=t_max - 1)]
         target = torch.where(s == length[row] - 1, n, nxt)
         last = path[row, s]
@@ -340,6 +365,12 @@ class CMTP(nn.Module):
             goal, near = path_goals(batch, path, inputs.node_mask, self.config.goal_target)
             goal_terms = goal_loss(out.goal_logits, goal[row], None if near is None else near[row])
             loss = loss.plus(goal_terms, self.config.goal_loss_weight)
+        recovery_steps = 0
+        if self.training and self.config.recovery_loss_weight:
+            terms, recovery_steps = self._recovery_loss(
+                batch, context, path, (row, s, prefix, target), out, deviate
+            )
+            loss = loss.plus(terms, self.config.recovery_loss_weight)
         hits = mean_of(
             (choose_actions(variant, out.node_logits, out.stop_logit, last) == target).float()
         )
@@ -360,7 +391,53 @@ class CMTP(nn.Module):
             stop_logit=stop_logit,
             target=padded_target,
             step_mask=step_mask,
+            recovery_steps=recovery_steps,
         )
+
+    def _recovery_loss(
+        self,
+        batch: TensorDictBase,
+        context: Context,
+        path: torch.Tensor,
+        steps: tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor],
+        out: StepOutput,
+        deviate: torch.Tensor | None,
+    ) -> tuple[Means, int]:
+        """The recovery steps' loss and their number (`forward_teacher_forced`); `steps` are
+        the trained steps' (row, step, prefix, target)."""
+        row, s, prefix, target = steps
+        c, n = self.config, context.node_mask.shape[1]
+        last = path[row, s]
+        with torch.no_grad():  # the model's own next action: greedy, or by inverse CDF
+            if c.recovery_actions == "greedy":
+                action = choose_actions(c.variant, out.node_logits, out.stop_logit, last)
+            else:
+                cdf = action_log_probs(c.variant, out.node_logits, out.stop_logit, last).exp()
+                cdf = cdf.cumsum(1)
+                u = torch.rand(len(row)) if deviate is None else deviate.to(path.device)[row, s]
+                u = (u.to(cdf.device) * cdf[:, -1])[:, None]
+                action = torch.searchsorted(cdf, u, right=True).squeeze(1).clamp(max=n)
+        goal = path_goals(batch, path, context.node_mask, "last_node")[0]  # [B]
+        near = goal_nodes(batch, context.node_mask, goal)
+        node = action.clamp(max=n - 1)
+        hop = next_hops(batch, context.node_mask)[row, node, goal[row]]
+        expert = torch.where(near[row, node], n, hop)
+        keep = (action < n) & (action != target) & (expert >= 0)
+        keep &= s + 2 <= c.n_traj_positions
+        if c.variant == "cmtp_ns":  # it never stops: no step to learn where stopping is right
+            keep &= expert < n
+        k = int(keep.sum())
+        if not k:  # the same terms as with rows: data-parallel ranks reduce them by position
+            stop = None if out.stop_logit is None else out.stop_logit[:0]
+            empty = (out.node_logits[:0], stop, last[:0], target[:0], c.stop_bce_weight)
+            return step_loss(c.variant, *empty), 0
+        off = F.pad(prefix[keep], (0, 1), value=-1)[:, : int(s[keep].max()) + 2]
+        off[torch.arange(k, device=off.device), s[keep] + 1] = node[keep]
+        rec = self.step(context.select(row[keep]), off)
+        terms = step_loss(
+            c.variant, rec.node_logits, rec.stop_logit, node[keep], expert[keep], c.stop_bce_weight
+        )
+        return terms, k
 
     @torch.no_grad()
     def plan(

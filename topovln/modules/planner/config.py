@@ -12,6 +12,8 @@ VARIANTS = ("cmtp", "cmtp_bce", "cmtp_r", "cmtp_ns", "gnn")
 STOP_TOKEN_VARIANTS = ("cmtp", "cmtp_bce")
 # What the goal losses (the GNN baseline's, the cmtp variants' goal head) count as the goal.
 GOAL_TARGETS = ("last_node", "radius")
+# Which of its own actions a planner's recovery steps start from (recovery_loss_weight > 0).
+RECOVERY_ACTIONS = ("sampled", "greedy")
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,19 @@ class PlannerConfig:
     # scores highest at the first step, as the GNN baseline decodes. A diagnostic that parts
     # the cross-modal layers' grounding of the goal from CMTP's step-by-step decisions.
     goal_decoding: bool = False
+    # Recovery steps (not in the paper; 0 = off): DAgger on the plan's steps, in training only.
+    # Teacher forcing shows the planner only prefixes of the ground-truth path, while decoding
+    # step by step meets the prefixes of its own mistakes. Each trained step's next action is
+    # also drawn from the model's own distribution; where that is a node other than the target,
+    # one more step is trained from the prefix extended by it, targeting what the map's shortest
+    # path (by edge length) from it to the path's last node does: stop where the node is near
+    # the goal (keys.EXPERT_GOAL_NODES), else its next node (keys.EXPERT_NEXT_HOP); cmtp_ns,
+    # which never stops, skips the first kind. Their step loss joins at this weight.
+    recovery_loss_weight: float = 0.0
+    # Which of the model's own next actions recovery steps start from: "sampled" (drawn from its
+    # distribution: every plausible mistake, in proportion) or "greedy" (its most likely action:
+    # the mistakes greedy decoding makes).
+    recovery_actions: str = "sampled"
     # Planning steps (predicted nodes) at most; plans have at most max_steps + 1 nodes.
     max_steps: int = 20
     # Restrict each next node to the out-neighbours of the last node ([STOP] always allowed).
@@ -161,6 +176,18 @@ class PlannerConfig:
         if not (isinstance(self.goal_loss_weight, (int, float)) and self.goal_loss_weight >= 0):
             raise ValueError(
                 f"PlannerConfig.goal_loss_weight={self.goal_loss_weight!r}: must be a number >= 0"
+            )
+        if not (
+            isinstance(self.recovery_loss_weight, (int, float)) and self.recovery_loss_weight >= 0
+        ):
+            raise ValueError(
+                f"PlannerConfig.recovery_loss_weight={self.recovery_loss_weight!r}: must be a "
+                "number >= 0"
+            )
+        if self.recovery_actions not in RECOVERY_ACTIONS:
+            raise ValueError(
+                f"PlannerConfig.recovery_actions={self.recovery_actions!r}: expected one of "
+                f"{RECOVERY_ACTIONS}"
             )
         if self.goal_target not in GOAL_TARGETS:
             raise ValueError(
@@ -211,6 +238,11 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.goal_loss_weight={self.goal_loss_weight!r}: variant 'gnn' is "
                 "trained on the goal alone already; the goal loss is for the cmtp variants"
+            )
+        elif self.recovery_loss_weight:
+            raise ValueError(
+                f"PlannerConfig.recovery_loss_weight={self.recovery_loss_weight!r}: variant "
+                "'gnn' plans no steps to recover from; recovery steps are for the cmtp variants"
             )
         elif self.instruction_global:
             raise ValueError(
