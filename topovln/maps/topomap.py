@@ -134,7 +134,7 @@ class TopoMap:
         """int64 [N, N]: entry [i, j] is the node after i on a shortest path (by edge length,
         over the directed edges) from node i to node j; j at i == j, -1 where j is unreachable."""
         n = self.num_nodes
-        a, b = self.edges.T if len(self.edges) else (np.zeros(0, int), np.zeros(0, int))
+        a, b = self.edges.reshape(-1, 2).T
         length = np.maximum(np.linalg.norm(self.positions[a] - self.positions[b], axis=1), 1e-9)
         # Paths into each j are paths out of j over the reversed edges; the predecessor of i on
         # such a path from j is the node after i on the way to j.

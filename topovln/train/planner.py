@@ -459,8 +459,8 @@ def train_planner(
             tokens,
             nodes,
             houses,
-            near or recovery,
-            recovery,
+            goal_nodes=near or recovery,
+            next_hops=recovery,
         )
         val_houses = houses if config.val_split in ("train", "val_seen") else None
         val = load_planner_data(

@@ -25,8 +25,9 @@ Design choices the paper leaves open:
   goal) at every step; training reads it, and decoding with goal_decoding (the shortest path
   to its choice after the first step).
 - With recovery_loss_weight > 0 (an addition to the paper), training also runs one step from
-  each prefix that a sampled mistake of the model's own leaves off the path (DAgger's expert
-  labels from the map's shortest paths): `CMTP.forward_teacher_forced`.
+  each prefix that a mistake of the model's own (sampled, or greedy with recovery_actions)
+  leaves off the path (DAgger's expert labels from the map's shortest paths):
+  `CMTP.forward_teacher_forced`.
 """
 
 from __future__ import annotations
@@ -414,7 +415,7 @@ class CMTP(nn.Module):
             else:
                 cdf = action_log_probs(c.variant, out.node_logits, out.stop_logit, last).exp()
                 cdf = cdf.cumsum(1)
-                u = torch.rand(len(row)) if deviate is None else deviate.to(path.device)[row, s]
+                u = torch.rand(len(row)) if deviate is None else deviate[row.cpu(), s.cpu()]
                 u = (u.to(cdf.device) * cdf[:, -1])[:, None]
                 action = torch.searchsorted(cdf, u, right=True).squeeze(1).clamp(max=n)
         goal = path_goals(batch, path, context.node_mask, "last_node")[0]  # [B]

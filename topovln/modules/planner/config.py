@@ -126,11 +126,11 @@ class PlannerConfig:
     # Recovery steps (not in the paper; 0 = off): DAgger on the plan's steps, in training only.
     # Teacher forcing shows the planner only prefixes of the ground-truth path, while decoding
     # step by step meets the prefixes of its own mistakes. Each trained step's next action is
-    # also drawn from the model's own distribution; where that is a node other than the target,
-    # one more step is trained from the prefix extended by it, targeting what the map's shortest
-    # path (by edge length) from it to the path's last node does: stop where the node is near
-    # the goal (keys.EXPERT_GOAL_NODES), else its next node (keys.EXPERT_NEXT_HOP); cmtp_ns,
-    # which never stops, skips the first kind. Their step loss joins at this weight.
+    # also taken from the model itself (recovery_actions); where that is a node other than the
+    # target, one more step is trained from the prefix extended by it, targeting what the map's
+    # shortest path (by edge length) from it to the path's last node does: stop where the node
+    # is near the goal (keys.EXPERT_GOAL_NODES), else its next node (keys.EXPERT_NEXT_HOP);
+    # cmtp_ns, which never stops, skips the first kind. Their step loss joins at this weight.
     recovery_loss_weight: float = 0.0
     # Which of the model's own next actions recovery steps start from: "sampled" (drawn from its
     # distribution: every plausible mistake, in proportion) or "greedy" (its most likely action:
