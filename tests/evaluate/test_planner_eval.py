@@ -129,7 +129,8 @@ def test_rows_intervals_and_the_no_stop_ablation(trained, evaluated):
 
 def test_episode_results_pair_two_models(evaluated):
     """episode_results.json averages to results.json's rows, and `topovln compare` pairs two
-    models of the run; a never-stopping model has no SR to pair."""
+    models of the run, with the node index where the plans of the episodes one model alone
+    succeeded on part (checked against plans.json); a never-stopping model has no SR to pair."""
     from topovln.cli import main
     from topovln.evaluate.compare import compare_runs
 
@@ -153,6 +154,23 @@ def test_episode_results_pair_two_models(evaluated):
         assert cell["success_a"] == pytest.approx(sr[("CMTP", *key)])
         assert cell["success_b"] == pytest.approx(sr[("GNN", *key)])
     assert compared["total"]["episodes"] == sum(c["episodes"] for c in compared["cells"])
+    plans = json.loads((out / "plans.json").read_text())
+    sr = {(e["model"], e["map"], e["split"], e["episode_id"]): e["sr"] for e in episodes}
+    for cell in compared["cells"]:
+        for side, winner, loser in (("only_a", "CMTP", "GNN"), ("only_b", "GNN", "CMTP")):
+            parts = cell["plans_part"][side]
+            assert sum(parts.values()) == cell[side]
+            expected: dict[str, int] = {}
+            for episode_id, mine in plans["CMTP"][cell["map"]][cell["split"]].items():
+                key = (cell["map"], cell["split"], int(episode_id))
+                if sr[(winner, *key)] and not sr[(loser, *key)]:
+                    theirs = plans["GNN"][cell["map"]][cell["split"]][episode_id]
+                    i = 0
+                    while i < min(len(mine), len(theirs)) and mine[i] == theirs[i]:
+                        i += 1
+                    expected[str(i)] = expected.get(str(i), 0) + 1
+            assert parts == dict(sorted(expected.items(), key=lambda kv: int(kv[0])))
+    assert any(c["plans_part"]["only_a"] or c["plans_part"]["only_b"] for c in compared["cells"])
     with pytest.raises(ValueError, match="model 'CMTP-NS' has no sr"):
         compare_runs(out, out, "CMTP", "CMTP-NS")
     assert main(["compare", str(out), "--agent-a", "CMTP", "--agent-b", "CMTP"]) == 0
@@ -335,3 +353,38 @@ def test_planner_recipes_load():
         )
     }
     assert {m.checkpoint for m in evaluation.config.models} == exports
+
+
+def test_plans_part_at_their_first_different_node():
+    from topovln.evaluate.compare import parting_index
+
+    assert parting_index([3, 1, 4], [3, 2, 4]) == 1
+    assert parting_index([3, 1, 4], [3, 1, 4, 5]) == 3
+    assert parting_index([3, 1], [3, 1]) == 2
+    assert parting_index([3], [2]) == 0
+
+
+def test_compare_names_a_missing_plan(evaluated, tmp_path):
+    """A planner_eval run whose plans.json lacks an episode of its episode_results.json is an
+    error naming the file, the model and the episode."""
+    import shutil
+
+    from topovln.evaluate.compare import compare_runs
+
+    out, _ = evaluated
+    broken = tmp_path / "broken"
+    shutil.copytree(out, broken)
+    plans = json.loads((broken / "plans.json").read_text())
+    kind = next(iter(plans["GNN"]))
+    split = next(iter(plans["GNN"][kind]))
+    episode_id = next(iter(plans["GNN"][kind][split]))
+    del plans["GNN"][kind][split][episode_id]
+    (broken / "plans.json").write_text(json.dumps(plans))
+    with pytest.raises(
+        ValueError,
+        match=rf"plans.json: model 'GNN' has no plan for {kind} / {split} episode {episode_id}",
+    ):
+        compare_runs(broken, broken, "CMTP", "GNN")
+    (broken / "plans.json").unlink()
+    with pytest.raises(FileNotFoundError, match="plans.json: no such file"):
+        compare_runs(broken, broken, "CMTP", "GNN")

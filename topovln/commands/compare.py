@@ -3,8 +3,9 @@
 Two controller_eval, planner_eval or vln_eval runs, or two models / agents of one planner_eval
 / vln_eval run (``RUN_B`` defaults to ``RUN_A``; ``--agent-a`` / ``--agent-b`` name them).
 Prints one JSON object: ``cells`` (per cell: each side's success, the episodes only A / only B
-succeeded on, the exact McNemar p-value) and ``total`` (the same over every episode); see
-:mod:`topovln.evaluate.compare`.
+succeeded on, the exact McNemar p-value; for planner_eval runs also ``plans_part``, the node
+index where the plans of those episodes first differ) and ``total`` (the same over every
+episode); see :mod:`topovln.evaluate.compare`.
 """
 
 from __future__ import annotations

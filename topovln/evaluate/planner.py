@@ -37,7 +37,7 @@ import torch
 from topovln.data.files import SPLITS, load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.devices import check_device, resolve_device
-from topovln.evaluate.compare import EPISODES_FILE
+from topovln.evaluate.compare import EPISODES_FILE, PLANS_FILE
 from topovln.evaluate.metrics import episode_metrics, summarize, wilson_interval
 from topovln.io import atomic_write_text
 from topovln.maps import MAP_KINDS
@@ -396,7 +396,7 @@ def evaluate_planners(
     atomic_write_text(out_dir / "results.json", json.dumps(rows, indent=1) + "\n")
     atomic_write_text(out_dir / EPISODES_FILE, json.dumps(per_episode, indent=0) + "\n")
     atomic_write_text(out_dir / "table.md", markdown_table(rows, config.splits, config.confidence))
-    atomic_write_text(out_dir / "plans.json", json.dumps(plans_out) + "\n")
+    atomic_write_text(out_dir / PLANS_FILE, json.dumps(plans_out) + "\n")
     summary: dict[str, Any] = {"rows": len(rows)}
     for r in rows:
         for name in ("sr", "os", "ne"):
