@@ -954,6 +954,19 @@ def test_sampled_prefixes_are_a_subset_of_the_exact_steps(variant: str) -> None:
     torch.testing.assert_close(all_steps.loss, exact.loss)
 
 
+def test_the_lowest_step_key_is_always_trained() -> None:
+    # What PlannerTrainConfig.prefix_first relies on: a key below every uniform draw puts a
+    # path's first step among its sampled ones, whatever the other keys.
+    td = random_batch(8, b=6, t_max=5)
+    model = build_planner(cpu_config()).eval()
+    exact = model.forward_teacher_forced(td)
+    draw = torch.rand(6, 5, generator=torch.Generator().manual_seed(0))
+    draw[:, 0] = -1.0
+    sampled = model.forward_teacher_forced(td, prefixes=2, draw=draw)
+    assert sampled.step_mask[:, 0].all()
+    assert sampled.step_mask.sum(1).tolist() == exact.step_mask.sum(1).clamp(max=2).tolist()
+
+
 def test_fused_attention_is_multihead_attention() -> None:
     from torch import nn
 

@@ -114,6 +114,11 @@ class PlannerTrainConfig:
     # teacher forcing). Each step re-runs the whole map and cross-modal stack, so k steps of a
     # path of T cost about k / T of all of them.
     prefixes_per_path: int = 0
+    # With prefixes_per_path: every path's first plan step is among those trained, the others
+    # drawn at random (False: all drawn). The first step, taken from the start node alone, is
+    # where step-decoded plans most often part from the goal head's (README, "More training
+    # houses"); with it always trained, the loss weighs it above the later steps.
+    prefix_first: bool = False
     # Bucket batches by map size: sort each run of this many batches' worth of shuffled samples
     # by node count before cutting it (0: no bucketing). Less padding, houses still mixed.
     bucket_pool: int = 0
@@ -177,6 +182,11 @@ class PlannerTrainConfig:
             raise bad("val_split", "a split: train, val_seen, val_unseen or test")
         if not isinstance(self.threads, int) or self.threads < 0:
             raise bad("threads", "an integer >= 0")
+        if self.prefix_first and not self.prefixes_per_path:
+            raise ValueError(
+                "PlannerTrainConfig.prefix_first=True: expected prefixes_per_path >= 1 (with 0 "
+                "every plan step is trained already)"
+            )
         if self.init is not None and self.resume is not None:
             raise ValueError(
                 f"PlannerTrainConfig: init={self.init!r} and resume={self.resume!r}: a resumed "
@@ -522,7 +532,10 @@ def train_planner(
             longest = max(len(train.samples[r].path) for r in rows)
             draw = deviate = None
             if prefixes:  # the plan steps trained, drawn for the global batch
-                draw = torch.from_numpy(rng.random((len(rows), longest))[mine])
+                step_keys = rng.random((len(rows), longest))
+                if config.prefix_first:  # the lowest key: each path's first step is trained
+                    step_keys[:, 0] = -1.0
+                draw = torch.from_numpy(step_keys[mine])
             if recovery and pcfg.recovery_actions == "sampled":  # its own actions, likewise
                 deviate = torch.from_numpy(rng.random((len(rows), longest))[mine])
             out = net(train.collate(rows[mine]).to(device), prefixes, draw, deviate)
