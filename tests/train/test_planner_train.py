@@ -248,7 +248,7 @@ def test_warmup_linear_schedule():
         ({"select": "first"}, "select='first'"),
         ({"warmup_fraction": 1.0}, "warmup_fraction=1.0"),
         ({"prefixes_per_path": -1}, "prefixes_per_path=-1"),
-        ({"prefix_first": True}, "prefix_first=True"),
+        ({"prefix_first": True, "prefixes_per_path": 0}, "prefix_first=True"),
         ({"device": "gpu0"}, "device='gpu0'"),
     ],
 )
