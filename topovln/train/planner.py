@@ -117,7 +117,8 @@ class PlannerTrainConfig:
     # With prefixes_per_path: every path's first plan step is among those trained, the others
     # drawn at random (False: all drawn). The first step, taken from the start node alone, is
     # where step-decoded plans most often part from the goal head's (README, "More training
-    # houses"); with it always trained, the loss weighs it above the later steps.
+    # houses"); with it always trained, the loss weighs it above the later steps. Measured
+    # there: no gain beyond the noise, from the start or as a fine-tune.
     prefix_first: bool = False
     # Bucket batches by map size: sort each run of this many batches' worth of shuffled samples
     # by node count before cutting it (0: no bucketing). Less padding, houses still mixed.
