@@ -317,8 +317,9 @@ class CMTP(nn.Module):
         without replacement (torch's RNG): an unbiased estimate of each path's mean step loss at
         about prefixes / T of the cost. 0 runs every step. `draw` (float [B, >= T], uniform)
         are the random keys that pick them (each path's `prefixes` lowest, so a key below 0
-        always picks its step); None draws them here. A trainer that shards a batch over ranks draws them for the whole batch and passes
-        each rank its rows, so the steps trained do not depend on the number of ranks.
+        always picks its step); None draws them here. A trainer that shards a batch over
+        ranks draws them for the whole batch and passes each rank its rows, so the steps
+        trained do not depend on the number of ranks.
 
         With config.recovery_loss_weight > 0, in training mode, each trained step also draws the
         model's next action from its own distribution (`deviate`, float [B, >= T] uniform, by
