@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 import yaml
 
 from topovln.cli import main
@@ -59,6 +60,7 @@ def test_run_end_to_end(tmp_path, capsys):
     assert out == f"{run_dir}: mean={summary['mean']:.4g} steps=5"
     expected = np.random.default_rng(4).random(5)
     assert summary["mean"] == float(expected.mean())
+    assert summary["host/torch"] == torch.__version__ and summary["host/cpu_capability"]
     saved = yaml.safe_load((run_dir / "recipe.yaml").read_text())
     assert saved["job"] == "count_cli" and saved["steps"] == 5 and saved["seed"] == 4
     lines = (run_dir / "csv" / "scalars" / "train" / "value.csv").read_text().splitlines()

@@ -1,5 +1,7 @@
 """Torch devices from config strings: "auto" (CUDA when available, else the CPU), "cpu", "cuda",
 "cuda:1", ...; every training and evaluation loop reads its ``device`` field through these.
+With them, what a run's numbers depend on: torch's deterministic kernels, the host's kernel set
+(``host_info``, written into every run's summary) and a digest of trained weights.
 
 Example:
     >>> resolve_device("cpu")
@@ -9,6 +11,11 @@ Example:
 """
 
 from __future__ import annotations
+
+import hashlib
+import platform
+from collections.abc import Mapping
+from typing import Any
 
 import torch
 
@@ -41,10 +48,56 @@ def resolve_device(value: str) -> torch.device:
 
 
 def make_deterministic(device: torch.device) -> None:
-    """Bit-for-bit repeatable training on the CPU at any thread count: torch's deterministic
-    kernels. Without them, ops that accumulate into shared rows in parallel (the backward of
-    the planners' gathers, ``index_add_``) sum in a varying order across threads, so two runs
-    of one recipe drift apart. A CUDA device keeps torch's defaults (its deterministic kernels
-    need ``CUBLAS_WORKSPACE_CONFIG`` and cost speed). Process-wide, as torch's switch is."""
+    """Bit-for-bit repeatable training on the CPU for a given thread count: torch's
+    deterministic kernels. Without them, ops that accumulate into shared rows in parallel (the
+    backward of the planners' gathers, ``index_add_``) sum in a varying order across threads, so
+    two runs of one recipe drift apart. Another thread count still sums in another order, and
+    another kind of CPU may run other kernels, so a recipe repeats its numbers bit for bit at its
+    own ``threads`` on the same kind of CPU (``host_info`` records both). A CUDA device keeps
+    torch's defaults (its deterministic kernels need ``CUBLAS_WORKSPACE_CONFIG`` and cost
+    speed). Process-wide, as torch's switch is."""
     if device.type == "cpu":
         torch.use_deterministic_algorithms(True, warn_only=True)
+
+
+def host_info() -> dict[str, Any]:
+    """What besides the recipe decides a run's float results: torch's version and thread count,
+    the CPU and the kernel set torch picked for it (``cpu_capability``: "AVX2", "AVX512", ...),
+    and the CUDA device when there is one. Two trainings of one recipe at other thread counts
+    sum in other orders and part within an epoch; across kinds of CPU they may too."""
+    info: dict[str, Any] = {
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        "cpu": _cpu_name(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+    }
+    if torch.cuda.is_available():
+        info["cuda"] = torch.cuda.get_device_name()
+    return info
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def weights_digest(state_dict: Mapping[str, torch.Tensor]) -> str:
+    """First 16 hex digits of the SHA-256 of a state dict's names, dtypes, shapes and values:
+    two trainings that ended bit for bit alike share it, whatever else their files hold.
+
+    Example:
+        >>> weights_digest({"w": torch.zeros(2)}) == weights_digest({"w": torch.zeros(2)})
+        True
+    """
+    h = hashlib.sha256()
+    for name in sorted(state_dict):
+        t = state_dict[name].detach().cpu()
+        h.update(f"{name}:{t.dtype}:{tuple(t.shape)};".encode())
+        h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+    return h.hexdigest()[:16]

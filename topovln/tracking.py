@@ -201,7 +201,9 @@ def run_recipe(recipe: Recipe[Any]) -> tuple[Path, dict[str, Any]]:
     """Run the recipe's job in a new run directory; returns (run directory, summary).
 
     Seeds torch's global generator with `recipe.seed` first, so module initialisation is
-    reproducible; jobs seed their own numpy Generators from `recipe.seed`.
+    reproducible; jobs seed their own numpy Generators from `recipe.seed`. The summary file also
+    gets the host's `host/*` facts (`topovln.devices.host_info`: torch, threads, CPU kernel set),
+    which with the recipe decide the run's float results.
 
     Under `torchrun --nproc_per_node N` (a job registered with `distributed=True`), every rank
     joins the process group; rank 0 makes the run directory and broadcasts it, and the other
@@ -213,6 +215,7 @@ def run_recipe(recipe: Recipe[Any]) -> tuple[Path, dict[str, Any]]:
     import torch
 
     from topovln import distributed
+    from topovln.devices import host_info
 
     job = get_job(recipe.job)
     if distributed.world_size() > 1 and not job.distributed:
@@ -225,7 +228,7 @@ def run_recipe(recipe: Recipe[Any]) -> tuple[Path, dict[str, Any]]:
         summary = job.run(recipe, run)
         if not isinstance(summary, Mapping):
             raise TypeError(f"job {job.name!r} returned {summary!r}, not a dict of metrics")
-        run.summary(summary)
+        run.summary({**summary, **{f"host/{k}": v for k, v in host_info().items()}})
         return run.dir, dict(summary)
 
 

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from topovln import keys
+from topovln.devices import weights_digest
 from topovln.jobs.planner import open_dataset
 from topovln.modules.features import build_extractor
 from topovln.modules.planner import PLAN_START, PLAN_TARGET
@@ -316,6 +317,12 @@ def test_training_checkpoints_and_exact_resume(dataset, train_config, tmp_path, 
     b = read_planner_checkpoint(tmp_path / "resumed/checkpoints/last.pt")
     for name, value in a["model"].items():
         torch.testing.assert_close(b["model"][name], value, rtol=0, atol=0)
+    # The digest names exactly those weights: equal for the resumed run, not for epoch 2's.
+    assert weights_digest(a["model"]) == weights_digest(b["model"])
+    epoch_2 = read_planner_checkpoint(tmp_path / "part/checkpoints/last.pt")["model"]
+    assert weights_digest(epoch_2) != weights_digest(a["model"])
+    chosen = read_planner_checkpoint(summary["checkpoint"])["model"]
+    assert summary["weights_digest"] == weights_digest(chosen)
     assert a["history"][-1]["val_loss"] == b["history"][-1]["val_loss"]
     assert resumed["final_val_loss"] == summary["final_val_loss"]
     assert (tmp_path / "resumed/checkpoints/best.pt").is_file()

@@ -40,7 +40,7 @@ from topovln import distributed
 from topovln.data.config import SPLIT_SEED_OFFSET, SPLIT_SEED_STRIDE
 from topovln.data.files import load_vocab
 from topovln.data.source import DatasetMaps
-from topovln.devices import check_device, make_deterministic, resolve_device
+from topovln.devices import check_device, make_deterministic, resolve_device, weights_digest
 from topovln.io import atomic_path
 from topovln.modules.features import (
     FeatureConfig,
@@ -613,6 +613,10 @@ def train_planner(
         "chosen_epoch": best["epoch"] if config.select == "best" else final["epoch"],
         f"best_val_{key}": best[f"val_{key}"],
         "checkpoint": str(chosen),
+        # equal across two runs exactly when their chosen weights are bit for bit alike
+        "weights_digest": weights_digest(read_planner_checkpoint(chosen)["model"])
+        if distributed.is_main()
+        else None,
         "export": config.export,
         "init": config.init,
         "data_load_s": load_s,
