@@ -1,9 +1,10 @@
-"""Device fields: "auto" resolves to CUDA only where it exists; bad names fail at the config."""
+"""Device fields: "auto" resolves to CUDA only where it exists; bad names fail at the config.
+The host facts and the weights digest that tell whether two runs computed alike."""
 
 import pytest
 import torch
 
-from topovln.devices import resolve_device
+from topovln.devices import host_info, resolve_device, weights_digest
 from topovln.evaluate.controller import ControllerEvalConfig
 from topovln.evaluate.planner import PlannerEvalConfig
 from topovln.evaluate.vln import VLNEvalConfig
@@ -37,3 +38,22 @@ def test_every_loop_validates_its_device(make):
     assert make("auto").device == "auto"
     with pytest.raises(ValueError, match=r"\.device='gpu0': expected 'auto' or a torch device"):
         make("gpu0")
+
+
+def test_weights_digest_tells_weights_apart_and_ignores_order():
+    w = {"a": torch.arange(4.0), "b": torch.ones(2, 2), "n": torch.tensor(3)}
+    same = {"n": torch.tensor(3), "b": torch.ones(2, 2), "a": torch.arange(4.0)}
+    assert weights_digest(w) == weights_digest(same)
+    nudged = {**w, "a": torch.arange(4.0) + torch.tensor([1e-7, 0.0, 0.0, 0.0])}
+    renamed = {"c" if k == "b" else k: v for k, v in w.items()}
+    reshaped = {**w, "b": torch.ones(4)}
+    recast = {**w, "a": torch.arange(4.0, dtype=torch.float64)}
+    digests = {weights_digest(d) for d in (w, nudged, renamed, reshaped, recast)}
+    assert len(digests) == 5 and all(len(d) == 16 for d in digests)
+
+
+def test_host_info_names_what_decides_float_results():
+    info = host_info()
+    assert info["torch"] == torch.__version__ and info["threads"] == torch.get_num_threads()
+    assert info["cpu"] and info["cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert ("cuda" in info) == torch.cuda.is_available()
