@@ -1,7 +1,7 @@
 """Torch devices from config strings: "auto" (CUDA when available, else the CPU), "cpu", "cuda",
 "cuda:1", ...; every training and evaluation loop reads its ``device`` field through these.
-With them, what a run's numbers depend on: torch's deterministic kernels, the host's kernel set
-(``host_info``, written into every run's summary) and a digest of trained weights.
+Beside them, what a run's float results depend on besides its recipe: the deterministic-kernel
+switch, the host's facts (``host_info``, in every run's summary) and a digest of trained weights.
 
 Example:
     >>> resolve_device("cpu")
