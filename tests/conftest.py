@@ -262,7 +262,7 @@ def vln_setup(tiny, tmp_path_factory) -> dict[str, Any]:
         "cpu", variant="cmtp", vocab_size=len(vocab.words), node_feat_dim=extractor.dim
     )
     planner = root / "cmtp.pt"
-    state = planner_state(build_planner(pcfg).eval(), fcfg, extractor.digest, "both", vocab.digest)
+    state = planner_state(build_planner(pcfg).eval(), fcfg, extractor.digest, "both", vocab)
     save_planner_checkpoint(planner, state)
     ccfg = ControllerConfig.preset("cpu", pano_height=16, pano_width=48)
     controller = save_controller(root / "controller.pt", ccfg, HighLevelController(ccfg).eval())

@@ -11,12 +11,17 @@ import numpy as np
 import pytest
 import torch
 
+from topovln.data.files import load_vocab
 from topovln.evaluate.planner import PlannerEvalConfig, PlannerModelEntry, evaluate_planners
 from topovln.jobs.planner import open_dataset
+from topovln.language.vocab import Vocab
+from topovln.modules.features import build_extractor
 from topovln.modules.planner import PlannerConfig
+from topovln.modules.planner.checkpoint import token_translation
 from topovln.recipes import load_recipe, recipe_from_dict
 from topovln.tracking import run_recipe
 from topovln.train.planner import train_planner
+from topovln.train.planner_data import load_planner_data
 from topovln.viz.attention import attention_figure
 
 MODELS = {"GNN": "gnn", "CMTP": "cmtp", "CMTP-NS": "cmtp_ns"}
@@ -320,6 +325,72 @@ def test_planner_eval_job_writes_results_and_pictures(trained, tmp_path):
     assert len(list((run_dir / "images" / "attention").glob("ag_episode*.png"))) == 1
     again, _ = run_recipe(recipe)  # same seed, same results
     assert json.loads((again / "results.json").read_text()) == rows
+
+
+def renumbered_checkpoint(path: Path, out: Path, seed: int = 0, words: bool = True) -> Path:
+    """The checkpoint at `path` with its vocabulary's ids shuffled (<pad> and <unk> kept), its
+    word embedding rows moved with them: the same model, reading another vocabulary's ids; with
+    `words` False, as older files were, with the vocabulary's digest only."""
+    state = torch.load(path, weights_only=True)
+    old = state["vocab_words"]
+    order = [0, 1, *(2 + np.random.default_rng(seed).permutation(len(old) - 2))]  # new -> old
+    key = "language.word.weight"
+    state["model"][key] = state["model"][key][order].clone()
+    state["vocab_words"] = [old[i] for i in order]
+    state["vocab_digest"] = "0123456789abcdef"
+    if not words:
+        del state["vocab_words"]
+    torch.save(state, out)
+    return out
+
+
+def test_a_model_of_another_vocabulary_reads_the_datasets_words(
+    trained, planner_train_config, tmp_path
+):
+    """Dataset vocabularies number the same words differently once their train instructions
+    differ; evaluation translates ids by word, so a renumbered model plans exactly as before."""
+    root, source = trained
+    entries = tuple(
+        PlannerModelEntry(
+            name, str(renumbered_checkpoint(root / f"{name}.pt", tmp_path / f"{name}.pt"))
+        )
+        for name in ("GNN", "CMTP")
+    )
+    originals = tuple(
+        PlannerModelEntry(f"{e.name} (own)", str(root / f"{e.name}.pt")) for e in entries
+    )
+    cfg = eval_config(
+        root, models=entries + originals, kinds=("ag",), splits=("val_seen",), attention_model=None
+    )
+    result = evaluate_planners(cfg, source, tmp_path / "eval", seed=0)
+    assert [r["tokens_translated"] for r in result.rows] == [True, True, False, False]
+    plans = json.loads((tmp_path / "eval" / "plans.json").read_text())
+    for e in entries:
+        assert plans[e.name] == plans[f"{e.name} (own)"]
+    # what the renumbered model reads: the dataset's words, under its own ids
+    model_vocab = Vocab(tuple(torch.load(entries[1].checkpoint, weights_only=True)["vocab_words"]))
+    dataset_vocab = load_vocab(root / "data")
+    table = token_translation({"vocab_words": model_vocab.words}, dataset_vocab, "test")
+    features = planner_train_config(root).features
+    extractor = build_extractor(features)
+    data = load_planner_data(source, "val_seen", ("ag",), extractor, features.cache_dir, 40)
+    moved = data.translated(table)
+    assert any(a.tokens != b.tokens for a, b in zip(data.samples, moved.samples, strict=True))
+    for a, b in zip(data.samples, moved.samples, strict=True):
+        assert model_vocab.decode(b.tokens) == dataset_vocab.decode(a.tokens)
+        assert (a.path, a.episode) == (b.path, b.episode)
+
+
+def test_an_older_checkpoint_of_another_vocabulary_is_refused(trained, tmp_path):
+    root, source = trained
+    old = renumbered_checkpoint(root / "CMTP.pt", tmp_path / "old.pt", words=False)
+    cfg = eval_config(root, models=(PlannerModelEntry("old", str(old)),), attention_model=None)
+    with pytest.raises(
+        ValueError,
+        match=r"'old'.*another vocabulary \(digest 0123456789abcdef\)"
+        r".*evaluate it on the dataset it was trained on",
+    ):
+        evaluate_planners(cfg, source, tmp_path / "eval", seed=0)
 
 
 def test_planner_recipes_load():

@@ -48,6 +48,17 @@ def test_decode_round_trip_drops_padding():
         vocab.decode([len(vocab)])
 
 
+def test_translation_reads_one_vocabularys_ids_in_another_by_word():
+    # The same words, numbered by first occurrence in other train instructions.
+    here = Vocab.build(["turn left at the sofa ."])
+    there = Vocab.build(["the sofa . turn right"])
+    table = here.translation(there)
+    ids = here.encode("turn left at the sofa .")
+    assert [there.words[table[i]] for i in ids] == ["turn", "<unk>", "<unk>", "the", "sofa", "."]
+    assert here.translation(here) == tuple(range(len(here)))
+    assert table[PAD_INDEX] == PAD_INDEX and table[UNK_INDEX] == UNK_INDEX
+
+
 def test_vlnce_dict_round_trip_and_layout():
     vocab = Vocab.build(["exit the bedroom .", "stop ."])
     block = json.loads(json.dumps(vocab.to_vlnce_dict()))

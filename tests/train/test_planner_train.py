@@ -365,6 +365,14 @@ def test_init_fine_tunes_a_checkpoints_weights_on_one_map_kind(dataset, train_co
     other = replace(cfg, planner=tiny_planner(d_ff=32), init=str(base))
     with pytest.raises(ValueError, match="another planner config"):
         train_planner(other, source, tmp_path / "bad", seed=0)
+    # Another dataset's vocabulary numbers the words otherwise: its embeddings would misread.
+    foreign = read_planner_checkpoint(base)
+    foreign["vocab_digest"] = "0123456789abcdef"
+    save_planner_checkpoint(tmp_path / "foreign.pt", foreign)
+    with pytest.raises(ValueError, match=r"another vocabulary \(digest 0123456789abcdef\)"):
+        train_planner(
+            replace(tiny_lr, init=str(tmp_path / "foreign.pt")), source, tmp_path / "f", 1
+        )
 
 
 def test_train_houses_keeps_the_first_houses_for_training_and_val_seen(train_config, tmp_path):

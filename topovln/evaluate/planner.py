@@ -9,6 +9,10 @@ crosses it; a controller following the plan has to find its way). CMTP-NS never
 stops: only its OS (and path length) are reported; SR, NE and the success-based metrics are null,
 as the paper's "-".
 
+A model trained on another dataset reads this one's instructions through its own vocabulary (the
+words its checkpoint records; ``tokens_translated`` in its rows): the ids of two datasets'
+vocabularies differ as soon as their train instructions do.
+
 The output folder receives `results.json` (a list of rows: `model`, `variant`, `map`, `split`,
 `episodes`, `sr`, `os`, `ne`, ..., and `<metric>_ci` = [low, high]; rates are fractions in [0,
 1], distances metres), `episode_results.json` (one row per model and episode: `model`, `map`,
@@ -43,7 +47,12 @@ from topovln.io import atomic_write_text
 from topovln.maps import MAP_KINDS
 from topovln.modules.features import FeatureConfig, NodeFeatureExtractor, build_extractor
 from topovln.modules.planner import CMTP, PlannerConfig, PlannerInputs
-from topovln.modules.planner.checkpoint import load_planner, predict_plans, stop_aware
+from topovln.modules.planner.checkpoint import (
+    load_planner,
+    predict_plans,
+    stop_aware,
+    token_translation,
+)
 from topovln.train.planner_data import PlannerData, load_planner_data
 
 # Metrics a never-stopping planner (cmtp_ns) has.
@@ -316,8 +325,10 @@ def evaluate_planners(
     for entry in config.models:
         try:
             model, pcfg, fcfg, meta = load_planner(entry.checkpoint, entry.decoding())
+            table = token_translation(meta, vocab, entry.checkpoint)
         except ValueError as e:
             raise ValueError(f"PlannerEvalConfig.models {entry.name!r}: {e}") from None
+        words = vocab.words if table is None else tuple(meta["vocab_words"])
         model = model.to(device)
         if entry.name == config.attention_model and not isinstance(model, CMTP):
             raise ValueError(
@@ -332,6 +343,8 @@ def evaluate_planners(
         for kind in config.kinds:
             for split in config.splits:
                 data = data_for(fcfg, pcfg, meta["feature_digest"], split, kind)
+                if table is not None:  # the model's ids of the dataset's words
+                    data = data.translated(table)
                 plans = predict_plans(model, data, config.batch_size)
                 metrics = plan_metrics(data, plans)
                 summary = summarize(
@@ -367,6 +380,7 @@ def evaluate_planners(
                         "connect_hops": pcfg.connect_hops,
                         "goal_decoding": pcfg.goal_decoding,
                         "trained_on": meta["map_kind"],
+                        "tokens_translated": table is not None,
                         **summary,
                         "off_edge_plans": crossing / len(plans),
                         "off_edge_plans_ci": list(
@@ -389,7 +403,7 @@ def evaluate_planners(
                         model,
                         data,
                         plans,
-                        vocab.words,
+                        words,
                         config.attention_episodes,
                         np.random.default_rng(seed),
                     )

@@ -96,6 +96,15 @@ class Vocab:
             raise ValueError(f"Vocab.encode: max_len must be a positive int, got {max_len!r}")
         return ids[:max_len] + [PAD_INDEX] * max(0, max_len - len(ids))
 
+    def translation(self, to: Vocab) -> tuple[int, ...]:
+        """For every id of this vocabulary, ``to``'s id of the same word (``UNK_INDEX`` where
+        ``to`` lacks it): ``ids`` tokenised here read in ``to`` as ``[table[i] for i in ids]``.
+
+        >>> Vocab(("<pad>", "<unk>", "go", "left")).translation(Vocab(("<pad>", "<unk>", "left")))
+        (0, 1, 1, 2)
+        """
+        return tuple(to.stoi.get(w, UNK_INDEX) for w in self.words)
+
     def decode(self, ids: Sequence[int]) -> str:
         """Space-joined tokens of ``ids``, padding left out."""
         bad = [i for i in ids if not 0 <= int(i) < len(self.words)]

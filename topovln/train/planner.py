@@ -42,6 +42,7 @@ from topovln.data.files import load_vocab
 from topovln.data.source import DatasetMaps
 from topovln.devices import check_device, make_deterministic, resolve_device, weights_digest
 from topovln.io import atomic_path
+from topovln.language.vocab import Vocab
 from topovln.modules.features import (
     FeatureConfig,
     NodeFeatureExtractor,
@@ -414,14 +415,22 @@ def global_means(loss: Means, accuracy: Means) -> tuple[torch.Tensor, float, flo
 # --- the loop --------------------------------------------------------------------------------
 
 
-def matching_checkpoint(path: str, pcfg: PlannerConfig, feature_digest: str) -> dict[str, Any]:
+def matching_checkpoint(
+    path: str, pcfg: PlannerConfig, feature_digest: str, vocab: Vocab
+) -> dict[str, Any]:
     """The planner checkpoint at `path`, which must have been trained with `pcfg` on node
-    features of `feature_digest` (what resume and init load)."""
+    features of `feature_digest` and tokens of `vocab` (what resume and init load)."""
     state = read_planner_checkpoint(path)
     if checkpoint_planner_config(state) != pcfg or state["feature_digest"] != feature_digest:
         raise ValueError(
             f"{path}: checkpoint was trained with another planner config or other node features "
             "than this recipe"
+        )
+    digest = state.get("vocab_digest")
+    if digest is not None and digest != vocab.digest:
+        raise ValueError(
+            f"{path}: checkpoint was trained with another vocabulary (digest {digest}) than this "
+            f"dataset's (digest {vocab.digest}): its word embeddings would read other words"
         )
     return state
 
@@ -495,9 +504,11 @@ def train_planner(
     history: list[dict[str, float]] = []
     first_epoch = 0
     if config.init is not None:
-        model.load_state_dict(matching_checkpoint(config.init, pcfg, extractor.digest)["model"])
+        model.load_state_dict(
+            matching_checkpoint(config.init, pcfg, extractor.digest, vocab)["model"]
+        )
     if config.resume is not None:
-        state = matching_checkpoint(config.resume, pcfg, extractor.digest)
+        state = matching_checkpoint(config.resume, pcfg, extractor.digest, vocab)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])  # follows the parameters' device
         sched.load_state_dict(state["scheduler"])
@@ -576,7 +587,7 @@ def train_planner(
             config.features,
             extractor.digest,
             config.map_kind,
-            vocab.digest,
+            vocab,
             dataset=str(config.dataset),
             epoch=epoch,
             optimizer=opt.state_dict(),

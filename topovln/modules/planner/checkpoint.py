@@ -19,6 +19,7 @@ import torch
 from tensordict import TensorDictBase
 
 from topovln.io import atomic_path
+from topovln.language.vocab import Vocab
 from topovln.modules.features import FeatureConfig
 from topovln.modules.planner.baseline_gnn import GNNPlanner
 from topovln.modules.planner.batch import PlannerInputs
@@ -66,18 +67,21 @@ def planner_state(
     features: FeatureConfig,
     feature_digest: str,
     map_kind: str,
-    vocab_digest: str,
+    vocab: Vocab,
     **extra: Any,
 ) -> dict[str, Any]:
     """What a planner checkpoint holds for :func:`load_planner` (``extra`` adds training state:
-    epoch, history, optimiser, ...; ``epoch`` and ``history`` default to 0 and [])."""
+    epoch, history, optimiser, ...; ``epoch`` and ``history`` default to 0 and []). The
+    vocabulary's words travel with the weights, so that the model reads any dataset's tokens
+    (:func:`token_translation`)."""
     return {
         "format": CHECKPOINT_FORMAT,
         "planner_config": asdict(model.config),
         "features": asdict(features),
         "feature_digest": feature_digest,
         "map_kind": map_kind,
-        "vocab_digest": vocab_digest,
+        "vocab_digest": vocab.digest,
+        "vocab_words": list(vocab.words),
         "model": {k: v.cpu() for k, v in model.state_dict().items()},
         "epoch": 0,
         "history": [],
@@ -128,7 +132,8 @@ def load_planner(
     path: str | os.PathLike[str], decoding: Mapping[str, Any] | None = None
 ) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
     """(model in eval mode, its planner config, its feature config, checkpoint metadata:
-    "feature_digest", "map_kind", "epoch", "history", "vocab_digest" (None in older files)).
+    "feature_digest", "map_kind", "epoch", "history", "vocab_digest", "vocab_words", "dataset"
+    (the last three None in older files)).
 
     `decoding` overrides how plans are decoded without touching the weights: any of
     DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask)."""
@@ -144,5 +149,27 @@ def load_planner(
     model = build_planner(pcfg)
     model.load_state_dict(state["model"])
     meta = {k: state[k] for k in ("feature_digest", "map_kind", "epoch", "history")}
-    meta["vocab_digest"] = state.get("vocab_digest")  # absent in checkpoints before Dec 2026
+    # absent in older checkpoints: vocab_digest before Dec 2026, vocab_words before 2026-12-23
+    for key in ("vocab_digest", "vocab_words", "dataset"):
+        meta[key] = state.get(key)
     return model.eval(), pcfg, fcfg, meta
+
+
+def token_translation(meta: Mapping[str, Any], vocab: Vocab, where: str) -> tuple[int, ...] | None:
+    """How a planner loaded with `meta` (:func:`load_planner`'s) reads tokens of `vocab`, a
+    dataset's vocabulary: None where it was trained with that vocabulary, else the table from
+    the dataset's ids to its own (`Vocab.translation`). Two datasets' vocabularies differ as
+    soon as their train instructions differ (ids go by first occurrence), even with the same
+    words, so reading one's ids with the other's would silently garble the instructions; a
+    checkpoint that records only its vocabulary's digest and differs raises, naming `where`."""
+    digest, words = meta.get("vocab_digest"), meta.get("vocab_words")
+    if digest == vocab.digest:
+        return None
+    if words is not None:
+        return vocab.translation(Vocab(tuple(words)))
+    trained_on = f" (trained on {meta['dataset']})" if meta.get("dataset") else ""
+    raise ValueError(
+        f"{where}: was trained with another vocabulary (digest {digest}){trained_on} than the "
+        f"dataset's (digest {vocab.digest}), and its checkpoint predates recorded vocabulary "
+        "words: evaluate it on the dataset it was trained on"
+    )
