@@ -3,6 +3,7 @@ determinism, node paths, ground truth, the commands and the job."""
 
 import gzip
 import json
+from dataclasses import replace
 
 import cv2
 import networkx as nx
@@ -161,6 +162,21 @@ def test_same_seed_same_bytes_other_seed_other_episodes(tiny, tmp_path):
     other = build_dataset(config, tmp_path / "other", seed=4)
     assert other["timing"]["maps_built"] == 0
     assert load_split(tmp_path / "other", "train")[0] != load_split(out, "train")[0]
+
+
+def test_more_train_paths_keep_the_first_ones_and_every_other_split(tiny, tmp_path):
+    # How recipes/dataset_r2r_61x3.yaml relates to dataset_r2r.yaml: a house draws its paths one
+    # after another from its own stream, so three times the paths start with the same ones.
+    config, out, _ = tiny
+    build_dataset(replace(config, train_paths=3 * config.train_paths), tmp_path / "more", seed=3)
+
+    def drawn(root, split):
+        return [(e.scene_id, e.reference_path, e.instruction_text) for e in load_split(root, split)]
+
+    assert len(drawn(tmp_path / "more", "train")) == 3 * len(drawn(out, "train"))
+    assert set(drawn(out, "train")) <= set(drawn(tmp_path / "more", "train"))
+    for split in ("val_seen", "val_unseen", "test"):
+        assert drawn(tmp_path / "more", split) == drawn(out, split)
 
 
 def test_refuses_a_folder_that_is_not_a_dataset(tiny, tmp_path):

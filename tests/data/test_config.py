@@ -82,3 +82,14 @@ def test_the_183_house_benchmark_shares_its_unseen_houses_with_the_r2r_scale_one
         assert more.house_seeds(split) == base.house_seeds(split)
         assert more.paths_per_house(split) == base.paths_per_house(split)
     assert replace(more, train_houses=61, train_paths=3606, val_seen_paths=260) == base
+
+
+def test_the_61_house_benchmark_with_three_times_the_paths_keeps_every_house_and_val_split():
+    base = load_recipe("recipes/dataset_r2r.yaml").config.dataset
+    more = load_recipe("recipes/dataset_r2r_61x3.yaml").config.dataset
+    for split in ("train", "val_seen", "val_unseen", "test"):
+        assert more.house_seeds(split) == base.house_seeds(split)
+    assert sum(more.paths_per_house("train")) == 3 * sum(base.paths_per_house("train"))
+    for split in ("val_seen", "val_unseen", "test"):
+        assert more.paths_per_house(split) == base.paths_per_house(split)
+    assert replace(more, train_paths=3606) == base
