@@ -387,7 +387,7 @@ def test_an_older_checkpoint_of_another_vocabulary_is_refused(trained, tmp_path)
     cfg = eval_config(root, models=(PlannerModelEntry("old", str(old)),), attention_model=None)
     with pytest.raises(
         ValueError,
-        match=r"'old'.*another vocabulary \(digest 0123456789abcdef\)"
+        match=r"'old'.*another vocabulary \(digest 0123456789abcdef, dataset \S+data\)"
         r".*evaluate it on the dataset it was trained on",
     ):
         evaluate_planners(cfg, source, tmp_path / "eval", seed=0)

@@ -167,9 +167,9 @@ def token_translation(meta: Mapping[str, Any], vocab: Vocab, where: str) -> tupl
         return None
     if words is not None:
         return vocab.translation(Vocab(tuple(words)))
-    trained_on = f" (trained on {meta['dataset']})" if meta.get("dataset") else ""
+    trained_on = f", dataset {meta['dataset']}" if meta.get("dataset") else ""
     raise ValueError(
-        f"{where}: was trained with another vocabulary (digest {digest}){trained_on} than the "
+        f"{where}: was trained with another vocabulary (digest {digest}{trained_on}) than the "
         f"dataset's (digest {vocab.digest}), and its checkpoint predates recorded vocabulary "
         "words: evaluate it on the dataset it was trained on"
     )
