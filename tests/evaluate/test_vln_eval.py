@@ -261,8 +261,11 @@ def _rewritten_planner(vln_setup, tmp_path, **changes) -> str:
     return str(path)
 
 
-def test_a_planner_trained_with_another_vocabulary(vln_setup, tmp_path, capsys):
-    ckpt = _rewritten_planner(vln_setup, tmp_path, vocab_digest="0123456789abcdef")
+def test_an_older_planner_trained_with_another_vocabulary(vln_setup, tmp_path, capsys):
+    # Checkpoints before recorded vocabulary words: refused (since, translated: test_planner)
+    ckpt = _rewritten_planner(
+        vln_setup, tmp_path, vocab_digest="0123456789abcdef", vocab_words=None
+    )
     agent = {"planner": {"name": "cmtp", "checkpoint": ckpt}, "controller": {"name": "expert"}}
     assert "another vocabulary" in bad_run(vln_setup, tmp_path, capsys, [agent])
 
@@ -436,6 +439,23 @@ def test_episode_stride_spreads_a_subset_over_the_split():
     for bad in (0, 1.5, True):
         with pytest.raises(ValueError, match="episode_stride"):
             VLNEvalConfig(episode_stride=bad)
+
+
+def test_a_planner_of_another_vocabulary_reads_the_datasets_ids_by_word(vln_setup):
+    from topovln.data.files import load_vocab
+    from topovln.modules.planner.checkpoint import load_planner
+    from topovln.policies.registry import AgentContext, PlannerSpec, build_planner_component
+
+    _, pcfg, _, meta = load_planner(vln_setup["planner"])
+    words = load_vocab(vln_setup["data"]).words
+    spec = PlannerSpec("cmtp", str(vln_setup["planner"]))
+    own = AgentContext("ag", pcfg.max_steps + 1, len(words), meta["vocab_digest"], words)
+    assert build_planner_component(spec, own).module.module.token_table is None
+    # The same words numbered otherwise (another dataset's train instructions): read by word.
+    other = (*words[:2], *reversed(words[2:]))
+    ctx = AgentContext("ag", pcfg.max_steps + 1, len(other), "0123456789abcdef", other)
+    table = build_planner_component(spec, ctx).module.module.token_table.tolist()
+    assert [words[table[i]] for i in range(len(other))] == list(other)
 
 
 def test_connected_cmtp_planner_is_labelled_and_checked(vln_setup):

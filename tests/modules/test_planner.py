@@ -305,6 +305,31 @@ def randomise_zero_tables(model: torch.nn.Module) -> None:
             torch.nn.init.normal_(getattr(model, name).weight)
 
 
+@pytest.mark.parametrize("variant", ["cmtp", "gnn"])
+def test_a_token_table_reads_another_vocabularys_ids(variant: str) -> None:
+    # The same model with its word embedding rows renumbered, given the table from the old ids
+    # to the new ones, plans as before; without the table it reads other words.
+    td = random_batch(4)
+    model = build_planner(cpu_config(variant=variant)).eval()
+    v = model.config.vocab_size
+    order = torch.cat(
+        [torch.arange(2), 2 + torch.randperm(v - 2, generator=torch.Generator().manual_seed(0))]
+    )
+    renumbered = build_planner(cpu_config(variant=variant)).eval()
+    state = dict(model.state_dict())
+    state["language.word.weight"] = state["language.word.weight"][order]
+    renumbered.load_state_dict(state)
+    table = torch.argsort(order).tolist()  # old id -> new id
+    plan = PlannerModule(model, model.config)(td.clone())[keys.PLAN_NODES]
+    read = PlannerModule(renumbered, model.config, table)(td.clone())
+    assert torch.equal(read[keys.PLAN_NODES], plan)
+    assert torch.equal(read[keys.INSTR_TOKENS], td[keys.INSTR_TOKENS])  # the input is untouched
+    out = renumbered.forward_teacher_forced(td)
+    logits = out.goal_logits if variant == "gnn" else out.node_logits
+    ref = model.forward_teacher_forced(td)
+    assert not torch.allclose(logits, ref.goal_logits if variant == "gnn" else ref.node_logits)
+
+
 @pytest.mark.parametrize(
     ("variant", "extra"),
     [(v, {}) for v in VARIANTS]

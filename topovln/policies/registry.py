@@ -33,12 +33,13 @@ from torchrl.envs.transforms import Transform
 
 from topovln import keys
 from topovln.envs.vln import ACTION_EXPERT
+from topovln.language.vocab import Vocab
 from topovln.modules.controller import check_low_level, check_rotation_ensemble
 from topovln.modules.controller.checkpoint import load_controller
 from topovln.modules.e2e import E2E_VARIANTS, load_e2e
 from topovln.modules.features import FeatureConfig
 from topovln.modules.planner import VARIANTS, PlannerModule
-from topovln.modules.planner.checkpoint import load_planner
+from topovln.modules.planner.checkpoint import load_planner, token_translation
 from topovln.policies.controller import build_controller_policy
 from topovln.policies.e2e import build_e2e_policy, e2e_state_primer
 
@@ -116,6 +117,9 @@ class AgentContext:
     max_plan_nodes: int
     vocab_size: int
     vocab_digest: str
+    vocab_words: tuple[str, ...] = ()
+    """The dataset's words in id order: a planner checkpoint that records its own reads the
+    dataset's ids through them (empty: a planner of another vocabulary is refused)."""
 
 
 @dataclass
@@ -266,9 +270,13 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
         raise ValueError(
             f"{where} was trained on {trained!r} maps, not on {context.map_kind!r} maps"
         )
-    check_vocabulary(where, pcfg.vocab_size, meta.get("vocab_digest"), context)
+    table = None
+    if context.vocab_words:
+        table = token_translation(meta, Vocab(context.vocab_words), where)
+    else:
+        check_vocabulary(where, pcfg.vocab_size, meta.get("vocab_digest"), context)
     return BuiltPlanner(
-        PlannerModule(model, pcfg),
+        PlannerModule(model, pcfg, table),
         label,
         feature_config=fcfg,
         feature_digest=meta["feature_digest"],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -21,14 +23,23 @@ from topovln.modules.planner.config import PlannerConfig
 class _PlanFromTensors(nn.Module):
     """Adapter from TensorDictModule's positional tensors to `model.plan`."""
 
-    def __init__(self, model: CMTP | GNNPlanner, config: PlannerConfig) -> None:
+    def __init__(
+        self,
+        model: CMTP | GNNPlanner,
+        config: PlannerConfig,
+        token_table: Sequence[int] | None = None,
+    ) -> None:
         super().__init__()
         self.model = model
         self.max_steps = config.max_steps
         self.beam_width = config.beam_width
+        table = None if token_table is None else torch.as_tensor(token_table, dtype=torch.int64)
+        self.register_buffer("token_table", table, persistent=False)
 
     def forward(self, *tensors: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         inputs = PlannerInputs(*tensors)
+        if self.token_table is not None:  # the dataset's ids as the model's
+            inputs.tokens = self.token_table[inputs.tokens]
         inputs.validate()
         return self.model.plan(inputs, self.max_steps, self.beam_width)
 
@@ -38,7 +49,8 @@ class PlannerModule(TensorDictModule):
     PLAN_NODES int64 [B, max_steps + 1] (start first, -1 padded) and PLAN_LENGTH int64 [B].
 
     `config` supplies the decoding options (max_steps, beam_width) and must name the model's
-    variant. Put the model in eval mode before planning (BatchNorm, dropout).
+    variant; `token_table` (`Vocab.translation`) reads instruction tokens of another vocabulary
+    than the model's. Put the model in eval mode before planning (BatchNorm, dropout).
 
     Example:
         >>> cfg = PlannerConfig.preset("cpu")
@@ -46,14 +58,19 @@ class PlannerModule(TensorDictModule):
         >>> td = planner(td)  # td[keys.PLAN_NODES], td[keys.PLAN_LENGTH]  # doctest: +SKIP
     """
 
-    def __init__(self, model: CMTP | GNNPlanner, config: PlannerConfig) -> None:
+    def __init__(
+        self,
+        model: CMTP | GNNPlanner,
+        config: PlannerConfig,
+        token_table: Sequence[int] | None = None,
+    ) -> None:
         if model.config.variant != config.variant:
             raise ValueError(
                 f"PlannerModule: config.variant={config.variant!r} but the model is "
                 f"{model.config.variant!r}"
             )
         super().__init__(
-            _PlanFromTensors(model, config),
+            _PlanFromTensors(model, config, token_table),
             in_keys=[*MAP_INPUT_KEYS, *INSTR_INPUT_KEYS, PLAN_START],
             out_keys=[keys.PLAN_NODES, keys.PLAN_LENGTH],
         )
