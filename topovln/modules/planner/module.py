@@ -23,18 +23,13 @@ from topovln.modules.planner.config import PlannerConfig
 class _PlanFromTensors(nn.Module):
     """Adapter from TensorDictModule's positional tensors to `model.plan`."""
 
-    def __init__(
-        self,
-        model: CMTP | GNNPlanner,
-        config: PlannerConfig,
-        token_table: Sequence[int] | None = None,
-    ) -> None:
+    def __init__(self, model: CMTP | GNNPlanner, config: PlannerConfig) -> None:
         super().__init__()
         self.model = model
         self.max_steps = config.max_steps
         self.beam_width = config.beam_width
-        table = None if token_table is None else torch.as_tensor(token_table, dtype=torch.int64)
-        self.register_buffer("token_table", table, persistent=False)
+        # int64 [dataset vocabulary]: the model's id of each of the dataset's (None: the same)
+        self.register_buffer("token_table", None, persistent=False)
 
     def forward(self, *tensors: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         inputs = PlannerInputs(*tensors)
@@ -70,7 +65,9 @@ class PlannerModule(TensorDictModule):
                 f"{model.config.variant!r}"
             )
         super().__init__(
-            _PlanFromTensors(model, config, token_table),
+            _PlanFromTensors(model, config),
             in_keys=[*MAP_INPUT_KEYS, *INSTR_INPUT_KEYS, PLAN_START],
             out_keys=[keys.PLAN_NODES, keys.PLAN_LENGTH],
         )
+        if token_table is not None:
+            self.module.token_table = torch.as_tensor(token_table, dtype=torch.int64)
