@@ -11,17 +11,12 @@ import numpy as np
 import pytest
 import torch
 
-from topovln.data.files import load_vocab
 from topovln.evaluate.planner import PlannerEvalConfig, PlannerModelEntry, evaluate_planners
 from topovln.jobs.planner import open_dataset
-from topovln.language.vocab import Vocab
-from topovln.modules.features import build_extractor
 from topovln.modules.planner import PlannerConfig
-from topovln.modules.planner.checkpoint import token_translation
 from topovln.recipes import load_recipe, recipe_from_dict
 from topovln.tracking import run_recipe
 from topovln.train.planner import train_planner
-from topovln.train.planner_data import load_planner_data
 from topovln.viz.attention import attention_figure
 
 MODELS = {"GNN": "gnn", "CMTP": "cmtp", "CMTP-NS": "cmtp_ns"}
@@ -367,18 +362,6 @@ def test_a_model_of_another_vocabulary_reads_the_datasets_words(
     plans = json.loads((tmp_path / "eval" / "plans.json").read_text())
     for e in entries:
         assert plans[e.name] == plans[f"{e.name} (own)"]
-    # what the renumbered model reads: the dataset's words, under its own ids
-    model_vocab = Vocab(tuple(torch.load(entries[1].checkpoint, weights_only=True)["vocab_words"]))
-    dataset_vocab = load_vocab(root / "data")
-    table = token_translation({"vocab_words": model_vocab.words}, dataset_vocab, "test")
-    features = planner_train_config(root).features
-    extractor = build_extractor(features)
-    data = load_planner_data(source, "val_seen", ("ag",), extractor, features.cache_dir, 40)
-    moved = data.translated(table)
-    assert any(a.tokens != b.tokens for a, b in zip(data.samples, moved.samples, strict=True))
-    for a, b in zip(data.samples, moved.samples, strict=True):
-        assert model_vocab.decode(b.tokens) == dataset_vocab.decode(a.tokens)
-        assert (a.path, a.episode) == (b.path, b.episode)
 
 
 def test_an_older_checkpoint_of_another_vocabulary_is_refused(trained, tmp_path):

@@ -442,20 +442,26 @@ def test_episode_stride_spreads_a_subset_over_the_split():
 
 
 def test_a_planner_of_another_vocabulary_reads_the_datasets_ids_by_word(vln_setup):
+    import torch
+
     from topovln.data.files import load_vocab
     from topovln.modules.planner.checkpoint import load_planner
     from topovln.policies.registry import AgentContext, PlannerSpec, build_planner_component
 
-    _, pcfg, _, meta = load_planner(vln_setup["planner"])
+    model, pcfg, _, meta = load_planner(vln_setup["planner"])
     words = load_vocab(vln_setup["data"]).words
     spec = PlannerSpec("cmtp", str(vln_setup["planner"]))
+
+    def word_rows(ctx: AgentContext) -> torch.Tensor:
+        return build_planner_component(spec, ctx).module.module.model.language.word.weight
+
     own = AgentContext("ag", pcfg.max_steps + 1, len(words), meta["vocab_digest"], words)
-    assert build_planner_component(spec, own).module.module.token_table is None
+    assert torch.equal(word_rows(own), model.language.word.weight)
     # The same words numbered otherwise (another dataset's train instructions): read by word.
     other = (*words[:2], *reversed(words[2:]))
     ctx = AgentContext("ag", pcfg.max_steps + 1, len(other), "0123456789abcdef", other)
-    table = build_planner_component(spec, ctx).module.module.token_table.tolist()
-    assert [words[table[i]] for i in range(len(other))] == list(other)
+    rows = [words.index(w) for w in other]
+    assert torch.equal(word_rows(ctx), model.language.word.weight[rows])
 
 
 def test_connected_cmtp_planner_is_labelled_and_checked(vln_setup):

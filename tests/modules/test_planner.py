@@ -11,6 +11,8 @@ import torch
 from tensordict import TensorDict
 
 from topovln import keys
+from topovln.language.vocab import Vocab
+from topovln.modules.features import FeatureConfig
 from topovln.modules.planner import (
     CMTP,
     PLAN_START,
@@ -25,6 +27,12 @@ from topovln.modules.planner import (
     param_groups,
 )
 from topovln.modules.planner.actions import action_log_probs, choose_actions
+from topovln.modules.planner.checkpoint import (
+    WORD_EMBEDDING,
+    load_planner,
+    planner_state,
+    save_planner_checkpoint,
+)
 from topovln.modules.planner.cmtp import N_TURN_IDS, hop_distances, turn_ids
 from topovln.modules.planner.decoding import beam_search, connect_hops, greedy_decode
 from topovln.modules.planner.gnn import GNN
@@ -306,28 +314,44 @@ def randomise_zero_tables(model: torch.nn.Module) -> None:
 
 
 @pytest.mark.parametrize("variant", ["cmtp", "gnn"])
-def test_a_token_table_reads_another_vocabularys_ids(variant: str) -> None:
-    # The same model with its word embedding rows renumbered, given the table from the old ids
-    # to the new ones, plans as before; without the table it reads other words.
+def test_a_checkpoint_of_another_vocabulary_loads_reading_the_datasets_ids(
+    variant: str, tmp_path
+) -> None:
+    # A checkpoint whose vocabulary numbers the dataset's words otherwise (another dataset's
+    # train instructions), loaded for the dataset's vocabulary, plans as the model with the
+    # dataset's numbering; loaded as is, it reads other words.
     td = random_batch(4)
-    model = build_planner(cpu_config(variant=variant)).eval()
-    v = model.config.vocab_size
-    order = torch.cat(
-        [torch.arange(2), 2 + torch.randperm(v - 2, generator=torch.Generator().manual_seed(0))]
-    )
-    renumbered = build_planner(cpu_config(variant=variant)).eval()
+    cfg = cpu_config(variant=variant)
+    model = build_planner(cfg).eval()
+    words = ("<pad>", "<unk>", *(f"w{i}" for i in range(cfg.vocab_size - 2)))
+    shuffled = 2 + torch.randperm(cfg.vocab_size - 2, generator=torch.Generator().manual_seed(0))
+    order = [0, 1, *shuffled.tolist()]  # the checkpoint's id -> the dataset's
+    renumbered = build_planner(cfg).eval()
     state = dict(model.state_dict())
-    state["language.word.weight"] = state["language.word.weight"][order]
+    state[WORD_EMBEDDING] = state[WORD_EMBEDDING][order]
     renumbered.load_state_dict(state)
-    table = torch.argsort(order).tolist()  # old id -> new id
-    plan = PlannerModule(model, model.config)(td.clone())[keys.PLAN_NODES]
-    read = PlannerModule(renumbered, model.config, table)(td.clone())
-    assert torch.equal(read[keys.PLAN_NODES], plan)
-    assert torch.equal(read[keys.INSTR_TOKENS], td[keys.INSTR_TOKENS])  # the input is untouched
-    out = renumbered.forward_teacher_forced(td)
-    logits = out.goal_logits if variant == "gnn" else out.node_logits
-    ref = model.forward_teacher_forced(td)
-    assert not torch.allclose(logits, ref.goal_logits if variant == "gnn" else ref.node_logits)
+    vocab = Vocab(tuple(words[i] for i in order))
+    ckpt = planner_state(renumbered, FeatureConfig(), "0" * 16, "both", vocab)
+    path = save_planner_checkpoint(tmp_path / "planner.pt", ckpt)
+    dataset = Vocab(words)
+    loaded, pcfg, _, meta = load_planner(path, vocab=dataset)
+    assert meta["tokens_translated"] and pcfg.vocab_size == cfg.vocab_size
+    plan = PlannerModule(model, cfg)(td.clone())[keys.PLAN_NODES]
+    assert torch.equal(PlannerModule(loaded, pcfg)(td.clone())[keys.PLAN_NODES], plan)
+    as_is, _, _, meta = load_planner(path)
+    assert not meta["tokens_translated"]
+    assert not load_planner(path, vocab=vocab)[3]["tokens_translated"]  # its own vocabulary
+    out, ref = as_is.forward_teacher_forced(td), model.forward_teacher_forced(td)
+    if variant == "gnn":
+        assert not torch.allclose(out.goal_logits, ref.goal_logits)
+    else:
+        assert not torch.allclose(out.node_logits, ref.node_logits)
+    # A word the checkpoint never saw reads as its <unk>; the model takes the dataset's size.
+    larger, pcfg, _, _ = load_planner(path, vocab=Vocab((*words, "ottoman")))
+    assert pcfg.vocab_size == cfg.vocab_size + 1
+    weight = larger.language.word.weight
+    assert torch.equal(weight[-1], model.language.word.weight[1])
+    assert torch.equal(weight[:-1], model.language.word.weight)
 
 
 @pytest.mark.parametrize(

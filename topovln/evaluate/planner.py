@@ -51,7 +51,6 @@ from topovln.modules.planner.checkpoint import (
     load_planner,
     predict_plans,
     stop_aware,
-    token_translation,
 )
 from topovln.train.planner_data import PlannerData, load_planner_data
 
@@ -324,11 +323,9 @@ def evaluate_planners(
     attention: list[AttentionExample] = []
     for entry in config.models:
         try:
-            model, pcfg, fcfg, meta = load_planner(entry.checkpoint, entry.decoding())
-            table = token_translation(meta, vocab, entry.checkpoint)
+            model, pcfg, fcfg, meta = load_planner(entry.checkpoint, entry.decoding(), vocab)
         except ValueError as e:
             raise ValueError(f"PlannerEvalConfig.models {entry.name!r}: {e}") from None
-        words = vocab.words if table is None else tuple(meta["vocab_words"])
         model = model.to(device)
         if entry.name == config.attention_model and not isinstance(model, CMTP):
             raise ValueError(
@@ -343,8 +340,6 @@ def evaluate_planners(
         for kind in config.kinds:
             for split in config.splits:
                 data = data_for(fcfg, pcfg, meta["feature_digest"], split, kind)
-                if table is not None:  # the model's ids of the dataset's words
-                    data = data.translated(table)
                 plans = predict_plans(model, data, config.batch_size)
                 metrics = plan_metrics(data, plans)
                 summary = summarize(
@@ -380,7 +375,7 @@ def evaluate_planners(
                         "connect_hops": pcfg.connect_hops,
                         "goal_decoding": pcfg.goal_decoding,
                         "trained_on": meta["map_kind"],
-                        "tokens_translated": table is not None,
+                        "tokens_translated": meta["tokens_translated"],
                         **summary,
                         "off_edge_plans": crossing / len(plans),
                         "off_edge_plans_ci": list(
@@ -403,7 +398,7 @@ def evaluate_planners(
                         model,
                         data,
                         plans,
-                        words,
+                        vocab.words,
                         config.attention_episodes,
                         np.random.default_rng(seed),
                     )

@@ -39,7 +39,7 @@ from topovln.modules.controller.checkpoint import load_controller
 from topovln.modules.e2e import E2E_VARIANTS, load_e2e
 from topovln.modules.features import FeatureConfig
 from topovln.modules.planner import VARIANTS, PlannerModule
-from topovln.modules.planner.checkpoint import load_planner, token_translation
+from topovln.modules.planner.checkpoint import load_planner
 from topovln.policies.controller import build_controller_policy
 from topovln.policies.e2e import build_e2e_policy, e2e_state_primer
 
@@ -258,7 +258,8 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
         if getattr(spec, name):
             decoding[name] = True
             label += suffix
-    model, pcfg, fcfg, meta = load_planner(spec.checkpoint, decoding)
+    vocab = Vocab(context.vocab_words) if context.vocab_words else None
+    model, pcfg, fcfg, meta = load_planner(spec.checkpoint, decoding, vocab)
     where = f"planner checkpoint {spec.checkpoint}"
     if pcfg.variant != spec.name:
         raise ValueError(
@@ -270,13 +271,10 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
         raise ValueError(
             f"{where} was trained on {trained!r} maps, not on {context.map_kind!r} maps"
         )
-    table = None
-    if context.vocab_words:
-        table = token_translation(meta, Vocab(context.vocab_words), where)
-    else:
+    if vocab is None:
         check_vocabulary(where, pcfg.vocab_size, meta.get("vocab_digest"), context)
     return BuiltPlanner(
-        PlannerModule(model, pcfg, table),
+        PlannerModule(model, pcfg),
         label,
         feature_config=fcfg,
         feature_digest=meta["feature_digest"],

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 from collections import Counter
 from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -160,19 +160,6 @@ class PlannerData:
 
     def __len__(self) -> int:
         return len(self.samples)
-
-    def translated(self, table: Sequence[int]) -> PlannerData:
-        """The same samples and maps with every token id t read as ``table[t]``: the ids of
-        another vocabulary for the same words (`Vocab.translation`)."""
-        samples = [replace(s, tokens=tuple(table[t] for t in s.tokens)) for s in self.samples]
-        out = PlannerData(samples, self.maps, self.grids, self.skipped)
-        # what depends on the paths and maps only is the same
-        out._goal_dist, out.goal_nodes, out.next_hops = (
-            self._goal_dist,
-            self.goal_nodes,
-            self.next_hops,
-        )
-        return out
 
     @property
     def feat_dim(self) -> int:

@@ -2,7 +2,7 @@
 evaluation and agents load planners without importing the training code.
 
 Example:
-    >>> model, pcfg, fcfg, meta = load_planner("models/planner/cmtp.pt")  # doctest: +SKIP
+    >>> model, pcfg, fcfg, meta = load_planner(path, vocab=vocab)  # doctest: +SKIP
     >>> plans = predict_plans(model, data, batch_size=32)  # doctest: +SKIP
 """
 
@@ -125,18 +125,27 @@ def checkpoint_planner_config(state: Mapping[str, Any]) -> PlannerConfig:
     return _tuples(PlannerConfig, state["planner_config"])
 
 
+# The state-dict key of both planners' word embedding (LanguageEncoder.word), rows by token id.
+WORD_EMBEDDING = "language.word.weight"
+
 DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps", "connect_hops", "goal_decoding")
 
 
 def load_planner(
-    path: str | os.PathLike[str], decoding: Mapping[str, Any] | None = None
+    path: str | os.PathLike[str],
+    decoding: Mapping[str, Any] | None = None,
+    vocab: Vocab | None = None,
 ) -> tuple[CMTP | GNNPlanner, PlannerConfig, FeatureConfig, dict[str, Any]]:
     """(model in eval mode, its planner config, its feature config, checkpoint metadata:
     "feature_digest", "map_kind", "epoch", "history", "vocab_digest", "vocab_words", "dataset"
-    (the last three None in older files)).
+    (the last three None in older files), "tokens_translated").
 
     `decoding` overrides how plans are decoded without touching the weights: any of
-    DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask)."""
+    DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask).
+    `vocab`, a dataset's vocabulary, makes the model read that dataset's token ids: where the
+    checkpoint was trained with another vocabulary its word embedding rows are reordered to the
+    dataset's ids by word (:func:`token_translation`; "tokens_translated" True, and the config's
+    vocab_size the dataset's)."""
     state = read_planner_checkpoint(path)
     pcfg = checkpoint_planner_config(state)
     unknown = sorted(set(decoding or {}) - set(DECODING_FIELDS))
@@ -146,22 +155,28 @@ def load_planner(
         )
     pcfg = replace(pcfg, **(decoding or {}))
     fcfg = _tuples(FeatureConfig, state["features"])
-    model = build_planner(pcfg)
-    model.load_state_dict(state["model"])
     meta = {k: state[k] for k in ("feature_digest", "map_kind", "epoch", "history")}
     # absent in older checkpoints: vocab_digest before Dec 2026, vocab_words before 2026-12-23
     for key in ("vocab_digest", "vocab_words", "dataset"):
         meta[key] = state.get(key)
+    weights = dict(state["model"])
+    table = None if vocab is None else token_translation(meta, vocab, str(path))
+    if table is not None:
+        weights[WORD_EMBEDDING] = weights[WORD_EMBEDDING][torch.as_tensor(table)]
+        pcfg = replace(pcfg, vocab_size=len(table))
+    meta["tokens_translated"] = table is not None
+    model = build_planner(pcfg)
+    model.load_state_dict(weights)
     return model.eval(), pcfg, fcfg, meta
 
 
 def token_translation(meta: Mapping[str, Any], vocab: Vocab, where: str) -> tuple[int, ...] | None:
-    """How a planner loaded with `meta` (:func:`load_planner`'s) reads tokens of `vocab`, a
-    dataset's vocabulary: None where it was trained with that vocabulary, else the table from
-    the dataset's ids to its own (`Vocab.translation`). Two datasets' vocabularies differ as
-    soon as their train instructions differ (ids go by first occurrence), even with the same
-    words, so reading one's ids with the other's would silently garble the instructions; a
-    checkpoint that records only its vocabulary's digest and differs raises, naming `where`."""
+    """For every id of `vocab`, a dataset's vocabulary, the id of the same word in the
+    vocabulary of the planner checkpoint whose metadata is `meta` (:func:`load_planner`'s);
+    None where that is `vocab` itself. Two datasets' vocabularies differ as soon as their train
+    instructions differ (ids go by first occurrence), even with the same words, so reading one's
+    ids with the other's would silently garble the instructions; a checkpoint that records only
+    its vocabulary's digest and differs raises, naming `where`."""
     digest, words = meta.get("vocab_digest"), meta.get("vocab_words")
     if digest == vocab.digest:
         return None

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -28,13 +26,9 @@ class _PlanFromTensors(nn.Module):
         self.model = model
         self.max_steps = config.max_steps
         self.beam_width = config.beam_width
-        # int64 [dataset vocabulary]: the model's id of each of the dataset's (None: the same)
-        self.register_buffer("token_table", None, persistent=False)
 
     def forward(self, *tensors: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         inputs = PlannerInputs(*tensors)
-        if self.token_table is not None:  # the dataset's ids as the model's
-            inputs.tokens = self.token_table[inputs.tokens]
         inputs.validate()
         return self.model.plan(inputs, self.max_steps, self.beam_width)
 
@@ -44,8 +38,8 @@ class PlannerModule(TensorDictModule):
     PLAN_NODES int64 [B, max_steps + 1] (start first, -1 padded) and PLAN_LENGTH int64 [B].
 
     `config` supplies the decoding options (max_steps, beam_width) and must name the model's
-    variant; `token_table` (`Vocab.translation`) reads instruction tokens of another vocabulary
-    than the model's. Put the model in eval mode before planning (BatchNorm, dropout).
+    variant. Put the model in eval mode before planning (BatchNorm, dropout); a checkpoint loads
+    reading a dataset's token ids with ``load_planner(path, vocab=...)``.
 
     Example:
         >>> cfg = PlannerConfig.preset("cpu")
@@ -53,12 +47,7 @@ class PlannerModule(TensorDictModule):
         >>> td = planner(td)  # td[keys.PLAN_NODES], td[keys.PLAN_LENGTH]  # doctest: +SKIP
     """
 
-    def __init__(
-        self,
-        model: CMTP | GNNPlanner,
-        config: PlannerConfig,
-        token_table: Sequence[int] | None = None,
-    ) -> None:
+    def __init__(self, model: CMTP | GNNPlanner, config: PlannerConfig) -> None:
         if model.config.variant != config.variant:
             raise ValueError(
                 f"PlannerModule: config.variant={config.variant!r} but the model is "
@@ -69,5 +58,3 @@ class PlannerModule(TensorDictModule):
             in_keys=[*MAP_INPUT_KEYS, *INSTR_INPUT_KEYS, PLAN_START],
             out_keys=[keys.PLAN_NODES, keys.PLAN_LENGTH],
         )
-        if token_table is not None:
-            self.module.token_table = torch.as_tensor(token_table, dtype=torch.int64)
