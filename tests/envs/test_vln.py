@@ -17,6 +17,7 @@ from topovln.data.files import load_split
 from topovln.data.source import DatasetMaps
 from topovln.envs import NavEnvConfig
 from topovln.envs.vln import ACTION_EXPERT, VLNEnv, VLNEnvConfig, episodes_of_worker
+from topovln.language.vocab import Vocab
 from topovln.sim import PanoramaConfig, SimConfig
 
 
@@ -126,7 +127,7 @@ def test_exactly_once_across_two_parallel_workers(vln_setup):
     from topovln.policies.vln import build_vln_policy
 
     cfg = env_config(vln_setup, feature_digest=None)
-    ctx = AgentContext("ag", cfg.max_plan_nodes, 0, "")
+    ctx = AgentContext("ag", cfg.max_plan_nodes, Vocab(("<pad>", "<unk>")))
     source = DatasetMaps(vln_setup["data"], vln_setup["config"], vln_setup["maps"])
     scenes = {ep.scene_id for ep in source.episodes("val_unseen")}
     policy = build_vln_policy(

@@ -14,10 +14,11 @@ import pytest
 import yaml
 
 from topovln.cli import main
-from topovln.data.files import load_ground_truth, load_scene, load_split
+from topovln.data.files import load_ground_truth, load_scene, load_split, load_vocab
 from topovln.data.vlnce import vlnce_to_world
 from topovln.evaluate.metrics import ndtw, path_length
 from topovln.evaluate.vln import dedup
+from topovln.language.vocab import Vocab
 from topovln.world import NavGrid
 
 
@@ -444,7 +445,6 @@ def test_episode_stride_spreads_a_subset_over_the_split():
 def test_a_planner_of_another_vocabulary_reads_the_datasets_ids_by_word(vln_setup):
     import torch
 
-    from topovln.data.files import load_vocab
     from topovln.modules.planner.checkpoint import load_planner
     from topovln.policies.registry import AgentContext, PlannerSpec, build_planner_component
 
@@ -455,11 +455,11 @@ def test_a_planner_of_another_vocabulary_reads_the_datasets_ids_by_word(vln_setu
     def word_rows(ctx: AgentContext) -> torch.Tensor:
         return build_planner_component(spec, ctx).module.module.model.language.word.weight
 
-    own = AgentContext("ag", pcfg.max_steps + 1, len(words), meta["vocab_digest"], words)
+    own = AgentContext("ag", pcfg.max_steps + 1, Vocab(words))
     assert torch.equal(word_rows(own), model.language.word.weight)
     # The same words numbered otherwise (another dataset's train instructions): read by word.
     other = (*words[:2], *reversed(words[2:]))
-    ctx = AgentContext("ag", pcfg.max_steps + 1, len(other), "0123456789abcdef", other)
+    ctx = AgentContext("ag", pcfg.max_steps + 1, Vocab(other))
     rows = [words.index(w) for w in other]
     assert torch.equal(word_rows(ctx), model.language.word.weight[rows])
 
@@ -471,7 +471,7 @@ def test_connected_cmtp_planner_is_labelled_and_checked(vln_setup):
     from topovln.policies.registry import AgentContext, PlannerSpec, build_planner_component
 
     _, pcfg, _, meta = load_planner(vln_setup["planner"])
-    ctx = AgentContext("ag", pcfg.max_steps + 1, pcfg.vocab_size, meta["vocab_digest"] or "")
+    ctx = AgentContext("ag", pcfg.max_steps + 1, load_vocab(vln_setup["data"]))
     spec = PlannerSpec("cmtp", str(vln_setup["planner"]), connect_hops=True)
     built = build_planner_component(spec, ctx)
     assert built.label == "CMTP (connected)"
@@ -494,7 +494,7 @@ def test_goal_decoding_cmtp_planner_needs_a_goal_head(vln_setup, tmp_path):
     from topovln.policies.registry import AgentContext, PlannerSpec, build_planner_component
 
     _, pcfg, _, meta = load_planner(vln_setup["planner"])
-    ctx = AgentContext("ag", pcfg.max_steps + 1, pcfg.vocab_size, meta["vocab_digest"] or "")
+    ctx = AgentContext("ag", pcfg.max_steps + 1, load_vocab(vln_setup["data"]))
     plain = PlannerSpec("cmtp", str(vln_setup["planner"]), goal_decoding=True)
     with pytest.raises(ValueError, match="goal_decoding=True: .* goal_loss_weight > 0"):
         build_planner_component(plain, ctx)

@@ -38,6 +38,7 @@ from topovln.keys import (
     PLAN_LENGTH,
     PLAN_PANO,
 )
+from topovln.language.vocab import Vocab
 from topovln.modules.controller import ControllerConfig, HighLevelController
 from topovln.policies import (
     DaggerMixing,
@@ -418,7 +419,7 @@ def test_a_recipe_picks_the_clearance_c_low_and_rotation_ensemble_of_a_learned_c
     from topovln.policies.registry import AgentContext, ControllerSpec, build_controller_component
 
     path = save_controller(tmp_path / "controller.pt", CFG, HighLevelController(CFG))
-    ctx = AgentContext("ag", K_MAX, 0, "")
+    ctx = AgentContext("ag", K_MAX, Vocab(("<pad>", "<unk>")))
     built = build_controller_component(
         ControllerSpec("learned", checkpoint=str(path), low_level="clearance"), ctx
     )

@@ -63,7 +63,7 @@ def bench_vln(
     vocab = load_vocab(data)
     config = VLNEvalConfig(dataset=data, maps_cache=maps_cache, workers=WORKERS)
     entry = AgentEntry(PlannerSpec("shortest_path"), ControllerSpec("learned", controller))
-    context = AgentContext("ag", config.max_plan_nodes, len(vocab.words), vocab.digest, vocab.words)
+    context = AgentContext("ag", config.max_plan_nodes, vocab)
     agent = build_agent(entry, context)
     needs = EnvNeeds.of(agent)
     scenes = sorted({ep.scene_id for ep in source.episodes("val_unseen")})

@@ -504,9 +504,7 @@ def evaluate_vln(
     per_episode: list[dict[str, Any]] = []
     runs_out: dict[tuple[str, str, str], list[EpisodeRun]] = {}
     for kind in config.kinds:
-        context = AgentContext(
-            kind, config.max_plan_nodes, len(vocab.words), vocab.digest, vocab.words
-        )
+        context = AgentContext(kind, config.max_plan_nodes, vocab)
         # Agents without a map run once, on the first kind's episodes (their rows say so).
         entries = [e for e in config.agents if e.policy is None or kind == config.kinds[0]]
         agents = [build_agent(entry, context) for entry in entries]

@@ -115,11 +115,9 @@ class AgentContext:
 
     map_kind: str
     max_plan_nodes: int
-    vocab_size: int
-    vocab_digest: str
-    vocab_words: tuple[str, ...] = ()
-    """The dataset's words in id order: a planner checkpoint that records its own reads the
-    dataset's ids through them (empty: a planner of another vocabulary is refused)."""
+    vocab: Vocab
+    """The dataset's: planners read its token ids by word (``load_planner``), end-to-end
+    policies must have been trained with it."""
 
 
 @dataclass
@@ -238,13 +236,13 @@ PLANNER_LABELS = {
 }
 
 
-def check_vocabulary(where: str, size: int, digest: str | None, context: AgentContext) -> None:
+def check_vocabulary(where: str, size: int, digest: str | None, vocab: Vocab) -> None:
     """A model trained with another vocabulary than the dataset's is an error naming both."""
-    if size != context.vocab_size or (digest and digest != context.vocab_digest):
+    if size != len(vocab) or (digest and digest != vocab.digest):
         raise ValueError(
             f"{where} was trained with another vocabulary ({size} words"
-            f"{', digest ' + digest if digest else ''}) than the dataset's ({context.vocab_size} "
-            f"words, digest {context.vocab_digest})"
+            f"{', digest ' + digest if digest else ''}) than the dataset's ({len(vocab)} "
+            f"words, digest {vocab.digest})"
         )
 
 
@@ -258,8 +256,7 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
         if getattr(spec, name):
             decoding[name] = True
             label += suffix
-    vocab = Vocab(context.vocab_words) if context.vocab_words else None
-    model, pcfg, fcfg, meta = load_planner(spec.checkpoint, decoding, vocab)
+    model, pcfg, fcfg, meta = load_planner(spec.checkpoint, decoding, context.vocab)
     where = f"planner checkpoint {spec.checkpoint}"
     if pcfg.variant != spec.name:
         raise ValueError(
@@ -271,8 +268,6 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
         raise ValueError(
             f"{where} was trained on {trained!r} maps, not on {context.map_kind!r} maps"
         )
-    if vocab is None:
-        check_vocabulary(where, pcfg.vocab_size, meta.get("vocab_digest"), context)
     return BuiltPlanner(
         PlannerModule(model, pcfg),
         label,
@@ -363,7 +358,7 @@ def _checkpoint_e2e(spec: PolicySpec, context: AgentContext) -> BuiltPolicy:
             f"{where} holds a {config.variant!r} agent, not {spec.name!r}: set policy.name to "
             f"{config.variant!r} or give a {spec.name} checkpoint"
         )
-    check_vocabulary(where, config.vocab_size, meta.get("vocab_digest"), context)
+    check_vocabulary(where, config.vocab_size, meta.get("vocab_digest"), context.vocab)
     return BuiltPolicy(
         build_e2e_policy(config, model),
         POLICY_LABELS[spec.name],
