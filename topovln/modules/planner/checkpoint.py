@@ -73,7 +73,7 @@ def planner_state(
     """What a planner checkpoint holds for :func:`load_planner` (``extra`` adds training state:
     epoch, history, optimiser, ...; ``epoch`` and ``history`` default to 0 and []). The
     vocabulary's words travel with the weights, so that the model reads any dataset's tokens
-    (:func:`token_translation`)."""
+    (``load_planner(path, vocab=...)``)."""
     return {
         "format": CHECKPOINT_FORMAT,
         "planner_config": asdict(model.config),
@@ -144,7 +144,7 @@ def load_planner(
     DECODING_FIELDS (e.g. {"neighbours_only": True} for a model trained without the mask).
     `vocab`, a dataset's vocabulary, makes the model read that dataset's token ids: where the
     checkpoint was trained with another vocabulary its word embedding rows are reordered to the
-    dataset's ids by word (:func:`token_translation`; "tokens_translated" True, and the config's
+    dataset's ids by word (:func:`_token_translation`; "tokens_translated" True, and the config's
     vocab_size the dataset's)."""
     state = read_planner_checkpoint(path)
     pcfg = checkpoint_planner_config(state)
@@ -160,7 +160,7 @@ def load_planner(
     for key in ("vocab_digest", "vocab_words", "dataset"):
         meta[key] = state.get(key)
     weights = dict(state["model"])
-    table = None if vocab is None else token_translation(meta, vocab, str(path))
+    table = None if vocab is None else _token_translation(meta, vocab, str(path))
     if table is not None:
         weights[WORD_EMBEDDING] = weights[WORD_EMBEDDING][torch.as_tensor(table)]
         pcfg = replace(pcfg, vocab_size=len(table))
@@ -170,7 +170,7 @@ def load_planner(
     return model.eval(), pcfg, fcfg, meta
 
 
-def token_translation(meta: Mapping[str, Any], vocab: Vocab, where: str) -> tuple[int, ...] | None:
+def _token_translation(meta: Mapping[str, Any], vocab: Vocab, where: str) -> tuple[int, ...] | None:
     """For every id of `vocab`, a dataset's vocabulary, the id of the same word in the
     vocabulary of the planner checkpoint whose metadata is `meta` (:func:`load_planner`'s);
     None where that is `vocab` itself. Two datasets' vocabularies differ as soon as their train
