@@ -257,13 +257,23 @@ def test_goal_decoding_entries_plan_shortest_paths_to_the_goal_heads_node(
         goal_loss_weight=1.0,
     )
     entry = PlannerModelEntry("CMTP+goal", str(goal), goal_decoding=True)
+    reranked = PlannerModelEntry("CMTP+goal5", str(goal), goal_decoding=True, goal_candidates=5)
+    replanned = PlannerModelEntry("CMTP+replan", str(goal), goal_decoding=True, goal_replan=True)
     cfg = eval_config(
-        root, models=(entry,), kinds=("ag",), splits=("val_seen",), attention_model=None
+        root,
+        models=(entry, reranked, replanned),
+        kinds=("ag",),
+        splits=("val_seen",),
+        attention_model=None,
     )
     result = evaluate_planners(cfg, source, tmp_path, seed=0)
-    assert result.rows[0]["goal_decoding"] is True and result.rows[0]["off_edge_hops"] == 0
-    plans = json.loads((tmp_path / "plans.json").read_text())["CMTP+goal"]["ag"]["val_seen"]
-    assert_hops_on_edges(plans, source)
+    assert [r["goal_candidates"] for r in result.rows] == [1, 5, 1]
+    assert [r["goal_replan"] for r in result.rows] == [False, False, True]
+    for row in result.rows:
+        assert row["goal_decoding"] is True and row["off_edge_hops"] == 0
+    for name in ("CMTP+goal", "CMTP+goal5", "CMTP+replan"):
+        plans = json.loads((tmp_path / "plans.json").read_text())[name]["ag"]["val_seen"]
+        assert_hops_on_edges(plans, source)
     with pytest.raises(ValueError, match="goal_decoding=True: .* goal_loss_weight > 0"):
         plain = PlannerModelEntry("CMTP", str(root / "CMTP.pt"), goal_decoding=True)
         evaluate_planners(replace(cfg, models=(plain,)), source, tmp_path / "bad", seed=0)

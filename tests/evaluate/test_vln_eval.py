@@ -508,3 +508,16 @@ def test_goal_decoding_cmtp_planner_needs_a_goal_head(vln_setup, tmp_path):
     assert built.module.module.model.config.goal_decoding
     with pytest.raises(ValueError, match="goal_decoding applies to learned cmtp planners"):
         build_planner_component(PlannerSpec("shortest_path", goal_decoding=True), ctx)
+    five = replace(plain, checkpoint=str(tmp_path / "goal.pt"), goal_candidates=5)
+    built = build_planner_component(five, ctx)
+    assert built.label == "CMTP (goal decoding) (5 goal candidates)"
+    assert built.module.module.model.config.goal_candidates == 5
+    with pytest.raises(ValueError, match="goal_candidates=5: reranks"):
+        build_planner_component(replace(five, goal_decoding=False), ctx)
+    with pytest.raises(ValueError, match="goal_candidates applies to learned cmtp planners"):
+        build_planner_component(PlannerSpec("shortest_path", goal_candidates=5), ctx)
+    replanned = build_planner_component(replace(five, goal_candidates=1, goal_replan=True), ctx)
+    assert replanned.label == "CMTP (goal decoding) (replanned)"
+    assert replanned.module.module.model.config.goal_replan
+    with pytest.raises(ValueError, match="goal_replan applies to learned cmtp planners"):
+        build_planner_component(PlannerSpec("shortest_path", goal_replan=True), ctx)

@@ -867,6 +867,74 @@ def test_goal_decoding_plans_shortest_paths_to_the_goal_heads_node() -> None:
     assert not torch.equal(model.plan(inputs)[0], plan)
 
 
+def _path_score(model, context, goal_lp, i, nodes) -> float:
+    """Goal head's log-probability of the path's end plus the step model's of every hop and
+    of stopping there, one forward per prefix of the one sample."""
+    row = torch.tensor([i])
+    score = float(goal_lp[i, nodes[-1]])
+    n = goal_lp.shape[1]
+    for t in range(1, len(nodes) + 1):
+        prefix = torch.tensor([nodes[:t]])
+        out = model.step(context.select(row), prefix)
+        lp = action_log_probs("cmtp", out.node_logits, out.stop_logit, prefix[:, -1])[0]
+        score += float(lp[nodes[t] if t < len(nodes) else n])
+    return score
+
+
+@torch.no_grad()
+def test_goal_candidates_plan_the_best_path_by_both_heads() -> None:
+    td = random_batch(10, b=6, n_max=9)
+    config = cpu_config(goal_loss_weight=1.0, goal_decoding=True)
+    model = build_planner(config).eval()
+    inputs = PlannerInputs.from_tensordict(td)
+    context = model.encode(inputs)
+    goal_lp = torch.log_softmax(model.step(context, inputs.start[:, None]).goal_logits, 1)
+    plain = model.plan(inputs)
+    model.config = replace(config, goal_candidates=1)
+    assert all(torch.equal(a, b) for a, b in zip(model.plan(inputs), plain, strict=True))
+    model.config = replace(config, goal_candidates=4)
+    plan, length = model.plan(inputs)
+    assert not torch.equal(plan, plain[0])  # both heads choose other goals than one alone
+    for i in range(6):
+        graph = nx.DiGraph(valid_edges(td, i))
+        start = int(inputs.start[i])
+        real = goal_lp[i].isfinite().nonzero().squeeze(1)  # every node of a ring is reachable
+        best = real[goal_lp[i, real].topk(min(4, len(real))).indices].tolist()
+        scores = {
+            g: _path_score(model, context, goal_lp, i, nx.shortest_path(graph, start, g))
+            for g in best
+        }
+        nodes = plan[i, : length[i]].tolist()
+        assert nodes == nx.shortest_path(graph, start, nodes[-1])
+        assert nodes[-1] == max(scores, key=scores.get)
+    with pytest.raises(ValueError, match="goal_candidates=3"):
+        cpu_config(goal_loss_weight=1.0, goal_candidates=3)
+
+
+@torch.no_grad()
+def test_goal_replan_takes_one_edge_at_a_time_towards_the_goal_heads_node() -> None:
+    td = random_batch(10, b=6, n_max=9)
+    config = cpu_config(goal_loss_weight=1.0, goal_decoding=True, goal_replan=True)
+    model = build_planner(config).eval()
+    inputs = PlannerInputs.from_tensordict(td)
+    context = model.encode(inputs)
+    plan, length = model.plan(inputs)
+    for i in range(6):
+        graph = nx.DiGraph(valid_edges(td, i))
+        nodes = plan[i, : length[i]].tolist()
+        assert nodes[0] == int(inputs.start[i]) and len(set(nodes)) == len(nodes)
+        for t in range(1, len(nodes) + 1):  # every ring node is reachable from every other
+            logits = model.step(context.select(torch.tensor([i])), torch.tensor([nodes[:t]]))
+            goal = int(logits.goal_logits[0].argmax())
+            if t < len(nodes):
+                assert nodes[t] == nx.shortest_path(graph, nodes[t - 1], goal)[1]
+            elif len(nodes) <= model.config.max_steps:  # it stopped: there, or a revisit
+                assert goal == nodes[-1] or nx.shortest_path(graph, nodes[-1], goal)[1] in nodes
+    assert (length > 2).any()  # the goal moves: plans of several hops
+    with pytest.raises(ValueError, match="goal_replan=True: .* goal_decoding=True"):
+        cpu_config(goal_loss_weight=1.0, goal_replan=True)
+
+
 # --- attention, parameters, determinism -----------------------------------------------------
 
 

@@ -80,6 +80,12 @@ class PlannerModelEntry:
     # True plans the shortest path to the node the goal head scores highest (cmtp variants
     # trained with a goal loss; PlannerConfig.goal_decoding); null: as trained (off).
     goal_decoding: bool | None = None
+    # With goal_decoding, rerank the goal head's this many best nodes by both of CMTP's heads
+    # (PlannerConfig.goal_candidates); null: as trained (1, the goal head alone).
+    goal_candidates: int | None = None
+    # With goal_decoding, re-score the goal after every hop (PlannerConfig.goal_replan); null:
+    # as trained (off).
+    goal_replan: bool | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not self.checkpoint:
@@ -103,6 +109,8 @@ class PlannerModelEntry:
             "beam_width": self.beam_width,
             "connect_hops": self.connect_hops,
             "goal_decoding": self.goal_decoding,
+            "goal_candidates": self.goal_candidates,
+            "goal_replan": self.goal_replan,
         }
         return {k: v for k, v in fields.items() if v is not None}
 
@@ -374,6 +382,8 @@ def evaluate_planners(
                         "beam_width": pcfg.beam_width,
                         "connect_hops": pcfg.connect_hops,
                         "goal_decoding": pcfg.goal_decoding,
+                        "goal_candidates": pcfg.goal_candidates,
+                        "goal_replan": pcfg.goal_replan,
                         "trained_on": meta["map_kind"],
                         "tokens_translated": meta["tokens_translated"],
                         **summary,

@@ -63,6 +63,13 @@ class PlannerSpec:
     """Learned cmtp variants trained with a goal loss: plan the fewest-hop path to the node the
     goal head scores highest (``PlannerConfig.goal_decoding``); the default label gains
     " (goal decoding)"."""
+    goal_candidates: int = 1
+    """With ``goal_decoding``: rerank the goal head's this many best nodes by both of CMTP's
+    heads (``PlannerConfig.goal_candidates``; 1, the goal head alone); the default label gains
+    " (k goal candidates)"."""
+    goal_replan: bool = False
+    """With ``goal_decoding``: re-score the goal after every hop, one edge at a time
+    (``PlannerConfig.goal_replan``); the default label gains " (replanned)"."""
 
 
 @dataclass(frozen=True)
@@ -250,12 +257,19 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
     if not spec.checkpoint:
         raise ValueError(f"planner {spec.name!r} needs a checkpoint (planner.checkpoint)")
     decoding = {"max_steps": context.max_plan_nodes - 1}
-    suffixes = {"connect_hops": " (connected)", "goal_decoding": " (goal decoding)"}
+    suffixes = {
+        "connect_hops": " (connected)",
+        "goal_decoding": " (goal decoding)",
+        "goal_replan": " (replanned)",
+    }
     label = PLANNER_LABELS[spec.name]
     for name, suffix in suffixes.items():  # as trained unless the spec asks
         if getattr(spec, name):
             decoding[name] = True
             label += suffix
+    if spec.goal_candidates != 1:
+        decoding["goal_candidates"] = spec.goal_candidates
+        label += f" ({spec.goal_candidates} goal candidates)"
     model, pcfg, fcfg, meta = load_planner(spec.checkpoint, decoding, context.vocab)
     where = f"planner checkpoint {spec.checkpoint}"
     if pcfg.variant != spec.name:
@@ -291,9 +305,13 @@ class GroundTruthPlan(nn.Module):
 
 @register_planner("shortest_path")
 def _shortest_path(spec: PlannerSpec, context: AgentContext) -> BuiltPlanner:
-    for name in ("connect_hops", "goal_decoding"):
+    for name in ("connect_hops", "goal_decoding", "goal_replan"):
         if getattr(spec, name):
             raise ValueError(f"planner 'shortest_path': {name} applies to learned cmtp planners")
+    if spec.goal_candidates != 1:
+        raise ValueError(
+            "planner 'shortest_path': goal_candidates applies to learned cmtp planners"
+        )
     module = TensorDictModule(
         GroundTruthPlan(),
         in_keys=[keys.TASK_GT_NODES],

@@ -128,7 +128,15 @@ def checkpoint_planner_config(state: Mapping[str, Any]) -> PlannerConfig:
 # The state-dict key of both planners' word embedding (LanguageEncoder.word), rows by token id.
 WORD_EMBEDDING = "language.word.weight"
 
-DECODING_FIELDS = ("neighbours_only", "beam_width", "max_steps", "connect_hops", "goal_decoding")
+DECODING_FIELDS = (
+    "neighbours_only",
+    "beam_width",
+    "max_steps",
+    "connect_hops",
+    "goal_decoding",
+    "goal_candidates",
+    "goal_replan",
+)
 
 
 def load_planner(

@@ -449,14 +449,31 @@ class CMTP(nn.Module):
 
         Defaults come from the config; beam_width 1 decodes greedily, connect_hops then joins
         off-edge hops along the edges (`decoding.connect_hops`); goal_decoding plans the
-        shortest path to the goal head's node instead (`decoding.goal_plans`). Call `.eval()`
-        first.
+        shortest path to the goal head's node instead (`decoding.goal_plans`; with
+        goal_candidates > 1 the best of the paths to its best nodes by both heads,
+        `decoding.reranked_goal_plans`; with goal_replan the goal re-scored after every hop,
+        `decoding.replanned_goal_plans`). Call `.eval()` first.
         """
         max_steps = self.config.max_steps if max_steps is None else max_steps
         beam_width = self.config.beam_width if beam_width is None else beam_width
         context = self.encode(inputs)
+        if self.config.goal_decoding and self.config.goal_replan:
+            return decoding.replanned_goal_plans(
+                self, context, inputs.start, inputs.edge_index, inputs.edge_mask, max_steps
+            )
         if self.config.goal_decoding:  # the goal head's scores after the one-node prefix
             goal_logits = self.step(context, inputs.start[:, None]).goal_logits
+            if self.config.goal_candidates > 1:
+                return decoding.reranked_goal_plans(
+                    self,
+                    context,
+                    goal_logits,
+                    inputs.start,
+                    inputs.edge_index,
+                    inputs.edge_mask,
+                    max_steps,
+                    self.config.goal_candidates,
+                )
             return decoding.goal_plans(
                 goal_logits, inputs.start, inputs.edge_index, inputs.edge_mask, max_steps
             )

@@ -123,6 +123,16 @@ class PlannerConfig:
     # scores highest at the first step, as the GNN baseline decodes. A diagnostic that parts
     # the cross-modal layers' grounding of the goal from CMTP's step-by-step decisions.
     goal_decoding: bool = False
+    # With goal_decoding (not in the paper; 1 = the goal head alone): the fewest-hop paths to the
+    # goal head's goal_candidates best reachable nodes are scored by the goal head's
+    # log-probability of the end node plus the step model's log-probability of the path and of
+    # stopping at its end, and the best is the plan: CMTP's two heads decide together
+    # (`decoding.reranked_goal_plans`).
+    goal_candidates: int = 1
+    # With goal_decoding (not in the paper): re-score the goal after every hop; the plan takes
+    # one edge at a time along the fewest-hop path to the node the goal head, reading the plan
+    # so far, scores highest, and stops there (`decoding.replanned_goal_plans`).
+    goal_replan: bool = False
     # Recovery steps (not in the paper; 0 = off): DAgger on the plan's steps, in training only.
     # Teacher forcing shows the planner only prefixes of the ground-truth path, while decoding
     # step by step meets the prefixes of its own mistakes. Each trained step's next action is
@@ -156,7 +166,8 @@ class PlannerConfig:
         positive = (
             "node_feat_dim vocab_size max_instr_len n_edge_cat gnn_blocks gnn_hidden "
             "gnn_mlp_layers gnn_node_dim gnn_edge_in_dim gnn_edge_dim gnn_global_dim gnn_out_dim "
-            "d_model n_heads d_ff lang_layers cross_layers n_traj_positions max_steps beam_width"
+            "d_model n_heads d_ff lang_layers cross_layers n_traj_positions max_steps beam_width "
+            "goal_candidates"
         ).split()
         for name in positive:
             value = getattr(self, name)
@@ -208,6 +219,16 @@ class PlannerConfig:
                 f"PlannerConfig.beam_width={self.beam_width!r}: goal_decoding plans one "
                 "shortest path; beam search does not apply"
             )
+        if self.goal_candidates > 1 and not self.goal_decoding:
+            raise ValueError(
+                f"PlannerConfig.goal_candidates={self.goal_candidates!r}: reranks the goal "
+                "head's nodes, which only goal_decoding=True plans to"
+            )
+        if self.goal_replan and (not self.goal_decoding or self.goal_candidates > 1):
+            raise ValueError(
+                "PlannerConfig.goal_replan=True: re-scores the goal head's node after every hop, "
+                "which needs goal_decoding=True and goal_candidates=1"
+            )
         if not 0.0 < self.stop_bce_weight < 1.0:
             raise ValueError(
                 f"PlannerConfig.stop_bce_weight={self.stop_bce_weight!r}: must be in (0, 1)"
@@ -218,6 +239,7 @@ class PlannerConfig:
             "connect_hops",
             "instruction_global",
             "goal_decoding",
+            "goal_replan",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(

@@ -1,6 +1,8 @@
 """Plan decoding: greedy (batched) and beam search for the cmtp variants, the optional
-connection of a decoded plan's off-edge hops, and shortest paths to a scored goal node (the GNN
-baseline's plans, and the cmtp variants' with goal_decoding).
+connection of a decoded plan's off-edge hops, shortest paths to a scored goal node (the GNN
+baseline's plans, and the cmtp variants' with goal_decoding), and the reranking of a goal
+head's best nodes by the step model (goal_decoding with goal_candidates > 1), or the goal
+re-scored after every hop (goal_decoding with goal_replan).
 
 A plan is int64 [B, max_steps + 1]: the start node, then one node per step, -1 after the end.
 The stop action ends a plan without adding a node; cmtp_ns never stops and runs max_steps.
@@ -158,9 +160,109 @@ def goal_plans(
 
 def shortest_plan(edges: torch.Tensor, start: int, goal_logits: torch.Tensor) -> list[int]:
     """Fewest-hop path from `start` to the highest-scoring node reachable over directed `edges`."""
+    return candidate_plans(edges, start, goal_logits, 1)[0]
+
+
+def candidate_plans(
+    edges: torch.Tensor, start: int, goal_logits: torch.Tensor, k: int
+) -> list[list[int]]:
+    """Fewest-hop paths from `start` to the `k` highest-scoring nodes reachable over directed
+    `edges` (fewer where fewer are reachable), best first; `start` itself is a candidate."""
     graph = nx.DiGraph()
     graph.add_node(start)
     graph.add_edges_from(edges.tolist())
     reachable = torch.tensor(sorted(nx.descendants(graph, start) | {start}))
-    goal = int(reachable[goal_logits[reachable].argmax()])
-    return nx.shortest_path(graph, start, goal)
+    scores = goal_logits[reachable]
+    best = reachable[scores.topk(min(k, len(reachable))).indices]
+    return [nx.shortest_path(graph, start, int(goal)) for goal in best]
+
+
+def reranked_goal_plans(
+    model: CMTP,
+    context: Context,
+    goal_logits: torch.Tensor,
+    start: torch.Tensor,
+    edge_index: torch.Tensor,
+    edge_mask: torch.Tensor,
+    max_steps: int,
+    k: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Like `goal_plans`, but the plan is the best of the fewest-hop paths to the goal head's
+    `k` best reachable nodes, each scored by the goal head's log-probability of its end node
+    plus the step model's log-probability of the path (every hop, then stopping at its end;
+    no stop term for a path cut at max_steps + 1 nodes): both of CMTP's heads have their say,
+    a product of the two experts.
+    """
+    goal_lp = torch.log_softmax(goal_logits, 1).cpu()
+    edges, mask = edge_index.cpu(), edge_mask.cpu()
+    paths: list[list[int]] = []
+    owner: list[int] = []  # the sample of each candidate path
+    for i, first in enumerate(start.tolist()):
+        for nodes in candidate_plans(edges[i][mask[i]], first, goal_lp[i], k):
+            paths.append(nodes[: max_steps + 1])
+            owner.append(i)
+    lengths = torch.tensor([len(p) for p in paths])
+    padded = torch.full((len(paths), int(lengths.max())), -1, dtype=torch.long)
+    for c, nodes in enumerate(paths):
+        padded[c, : len(nodes)] = torch.tensor(nodes)
+    owners = torch.tensor(owner)
+    score = goal_lp[owners, padded.gather(1, (lengths - 1)[:, None]).squeeze(1)]
+    n_nodes = goal_logits.shape[1]
+    width = padded.shape[1]
+    for t in range(1, width + 1):  # the action after each t-node prefix: its next node, or stop
+        rows = ((lengths > t) | ((lengths == t) & (t <= max_steps))).nonzero().squeeze(1)
+        if rows.numel() == 0:  # only paths cut at max_steps + 1 nodes reach this length
+            continue
+        prefix = padded[rows, :t].to(start.device)
+        out = model.step(context.select(owners[rows].to(start.device)), prefix)
+        lp = action_log_probs(model.config.variant, out.node_logits, out.stop_logit, prefix[:, -1])
+        following = padded[rows, min(t, width - 1)]
+        action = torch.where(lengths[rows] > t, following, n_nodes)
+        score[rows] += lp.cpu().gather(1, action[:, None]).squeeze(1)
+    b = start.shape[0]
+    plan = torch.full((b, max_steps + 1), -1, dtype=torch.long)
+    length = torch.zeros(b, dtype=torch.long)
+    for i in range(b):
+        mine = (owners == i).nonzero().squeeze(1)
+        c = int(mine[score[mine].argmax()])
+        plan[i, : int(lengths[c])] = padded[c, : int(lengths[c])]
+        length[i] = lengths[c]
+    return plan.to(start.device), length.to(start.device)
+
+
+def replanned_goal_plans(
+    model: CMTP,
+    context: Context,
+    start: torch.Tensor,
+    edge_index: torch.Tensor,
+    edge_mask: torch.Tensor,
+    max_steps: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Plans that re-score the goal after every hop: each step, the goal head reads the plan so
+    far and the plan takes one edge along the fewest-hop path to its best reachable node; it
+    stops where that node is its last one, where the next hop would revisit one of its nodes,
+    or after max_steps hops. Every prefix stays on the edges, as the goal head's training
+    prefixes (ground-truth paths) do.
+    """
+    edges, mask = edge_index.cpu(), edge_mask.cpu()
+    b = start.shape[0]
+    plan = torch.full((b, max_steps + 1), -1, dtype=torch.long)
+    plan[:, 0] = start.cpu()
+    length = torch.ones(b, dtype=torch.long)
+    active = list(range(b))
+    for step in range(max_steps):
+        rows = torch.tensor(active, device=start.device)
+        prefix = plan[active, : step + 1].to(start.device)
+        goal_logits = model.step(context.select(rows), prefix).goal_logits.cpu()
+        going = []
+        for j, i in enumerate(active):
+            nodes = plan[i, : step + 1].tolist()
+            path = candidate_plans(edges[i][mask[i]], nodes[-1], goal_logits[j], 1)[0]
+            if len(path) > 1 and path[1] not in nodes:
+                plan[i, step + 1] = path[1]
+                length[i] += 1
+                going.append(i)
+        active = going
+        if not active:
+            break
+    return plan.to(start.device), length.to(start.device)
