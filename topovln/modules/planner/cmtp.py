@@ -457,7 +457,7 @@ class CMTP(nn.Module):
         max_steps = self.config.max_steps if max_steps is None else max_steps
         beam_width = self.config.beam_width if beam_width is None else beam_width
         context = self.encode(inputs)
-        if self.config.goal_decoding and self.config.goal_replan:
+        if self.config.goal_replan:  # validated: only with goal_decoding
             return decoding.replanned_goal_plans(
                 self, context, inputs.start, inputs.edge_index, inputs.edge_mask, max_steps
             )

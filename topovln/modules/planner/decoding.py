@@ -160,17 +160,22 @@ def goal_plans(
 
 def shortest_plan(edges: torch.Tensor, start: int, goal_logits: torch.Tensor) -> list[int]:
     """Fewest-hop path from `start` to the highest-scoring node reachable over directed `edges`."""
-    return candidate_plans(edges, start, goal_logits, 1)[0]
+    return candidate_plans(edge_graph(edges, start), start, goal_logits, 1)[0]
 
 
-def candidate_plans(
-    edges: torch.Tensor, start: int, goal_logits: torch.Tensor, k: int
-) -> list[list[int]]:
-    """Fewest-hop paths from `start` to the `k` highest-scoring nodes reachable over directed
-    `edges` (fewer where fewer are reachable), best first; `start` itself is a candidate."""
+def edge_graph(edges: torch.Tensor, start: int) -> nx.DiGraph:
+    """The directed graph of `edges` (int64 [E, 2]), with `start` in it even without an edge."""
     graph = nx.DiGraph()
     graph.add_node(start)
     graph.add_edges_from(edges.tolist())
+    return graph
+
+
+def candidate_plans(
+    graph: nx.DiGraph, start: int, goal_logits: torch.Tensor, k: int
+) -> list[list[int]]:
+    """Fewest-hop paths in `graph` from `start` to the `k` highest-scoring nodes reachable from
+    it (fewer where fewer are reachable), best first; `start` itself is a candidate."""
     reachable = torch.tensor(sorted(nx.descendants(graph, start) | {start}))
     scores = goal_logits[reachable]
     best = reachable[scores.topk(min(k, len(reachable))).indices]
@@ -198,7 +203,8 @@ def reranked_goal_plans(
     paths: list[list[int]] = []
     owner: list[int] = []  # the sample of each candidate path
     for i, first in enumerate(start.tolist()):
-        for nodes in candidate_plans(edges[i][mask[i]], first, goal_lp[i], k):
+        graph = edge_graph(edges[i][mask[i]], first)
+        for nodes in candidate_plans(graph, first, goal_lp[i], k):
             paths.append(nodes[: max_steps + 1])
             owner.append(i)
     lengths = torch.tensor([len(p) for p in paths])
@@ -245,6 +251,7 @@ def replanned_goal_plans(
     prefixes (ground-truth paths) do.
     """
     edges, mask = edge_index.cpu(), edge_mask.cpu()
+    graphs = [edge_graph(edges[i][mask[i]], first) for i, first in enumerate(start.tolist())]
     b = start.shape[0]
     plan = torch.full((b, max_steps + 1), -1, dtype=torch.long)
     plan[:, 0] = start.cpu()
@@ -257,7 +264,7 @@ def replanned_goal_plans(
         going = []
         for j, i in enumerate(active):
             nodes = plan[i, : step + 1].tolist()
-            path = candidate_plans(edges[i][mask[i]], nodes[-1], goal_logits[j], 1)[0]
+            path = candidate_plans(graphs[i], nodes[-1], goal_logits[j], 1)[0]
             if len(path) > 1 and path[1] not in nodes:
                 plan[i, step + 1] = path[1]
                 length[i] += 1
