@@ -33,10 +33,11 @@ from topovln.modules.planner.checkpoint import (
     planner_state,
     save_planner_checkpoint,
 )
-from topovln.modules.planner.cmtp import N_TURN_IDS, hop_distances, turn_ids
+from topovln.modules.planner.cmtp import ENCODER_PARTS, N_TURN_IDS, hop_distances, turn_ids
 from topovln.modules.planner.decoding import beam_search, connect_hops, greedy_decode
 from topovln.modules.planner.gnn import GNN
 from topovln.modules.planner.loss import step_loss
+from topovln.modules.planner.transformer import mean_pool
 
 CMTP_VARIANTS = [v for v in VARIANTS if v != "gnn"]
 F_DIM = 16
@@ -133,6 +134,8 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"turn_embedding": 1}, "turn_embedding=1"),
         ({"variant": "gnn", "connect_hops": True}, "connect_hops=True"),
         ({"variant": "gnn", "instruction_global": True}, "instruction_global=True"),
+        ({"variant": "gnn", "start_marker": True}, "start_marker=True: variant 'gnn' marks"),
+        ({"start_marker": 1}, "start_marker=1: must be True or False"),
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
@@ -849,6 +852,36 @@ def test_gnn_baseline_plans_shortest_paths_to_its_goal() -> None:
         assert nodes[-1] == int(logits[i].argmax())  # every node of a ring is reachable
         assert all(graph.has_edge(a, b) for a, b in pairs(nodes))
         assert len(nodes) - 1 == nx.shortest_path_length(graph, nodes[0], nodes[-1])
+
+
+def test_cmtp_with_a_gnn_baselines_encoders_encodes_the_map_as_the_baseline() -> None:
+    td = random_batch(11, b=5, n_max=8)
+    inputs = PlannerInputs.from_tensordict(td)
+    baseline = build_planner(cpu_config(variant="gnn"), seed=0)
+    cmtp = build_planner(cpu_config(instruction_global=True, start_marker=True), seed=1)
+    cmtp.load_encoders(baseline.state_dict(), "baseline.pt")
+    baseline.eval(), cmtp.eval()
+    lang = baseline.language(inputs.tokens, inputs.token_mask)
+    nodes = baseline.gnn(
+        *graph_args(td),
+        global_feat=baseline.to_global(mean_pool(lang, inputs.token_mask)),
+        node_offset=inputs.is_start()[..., None] * baseline.start_embed,
+    )
+    context = cmtp.encode(inputs)
+    torch.testing.assert_close(context.nodes, nodes)
+    torch.testing.assert_close(context.lang, lang)
+    # The start marker moves the start node's encoding: a CMTP without it encodes otherwise.
+    unmarked = build_planner(cpu_config(instruction_global=True), seed=1).eval()
+    unmarked.load_state_dict(
+        {k: v for k, v in cmtp.state_dict().items() if k != "start_embed"}, strict=True
+    )
+    assert not torch.allclose(unmarked.encode(inputs).nodes, nodes)
+    # Frozen, the encoders take no gradient and keep BatchNorm in eval mode when training.
+    cmtp.freeze_encoders()
+    cmtp.train()
+    assert not cmtp.gnn.training and not cmtp.language.training and cmtp.map_encoder.training
+    trainable = {n for n, p in cmtp.named_parameters() if p.requires_grad}
+    assert trainable and not any(n.split(".")[0] in ENCODER_PARTS for n in trainable)
 
 
 def test_goal_decoding_plans_shortest_paths_to_the_goal_heads_node() -> None:

@@ -375,6 +375,46 @@ def test_init_fine_tunes_a_checkpoints_weights_on_one_map_kind(dataset, train_co
         )
 
 
+def test_init_encoders_start_cmtp_from_a_gnn_baseline_and_can_freeze_them(
+    dataset, train_config, tmp_path
+):
+    cfg = train_config(dataset, epochs=1, map_kind="both")
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    gnn = replace(cfg, planner=tiny_planner(variant="gnn"))
+    base = train_planner(gnn, source, tmp_path / "gnn", seed=0)["checkpoint"]
+    baseline = read_planner_checkpoint(base)["model"]
+    shared = {n: v for n, v in baseline.items() if n.split(".")[0] != "head"}
+    assert any(n.startswith("gnn.") for n in shared) and "start_embed" in shared
+    planner = tiny_planner(instruction_global=True, start_marker=True)
+    frozen = replace(cfg, planner=planner, init_encoders=base, freeze_encoders=True)
+    summary = train_planner(frozen, source, tmp_path / "frozen", seed=1)
+    assert summary["init_encoders"] == base and summary["freeze_encoders"]
+    after = read_planner_checkpoint(summary["checkpoint"])["model"]
+    for name, value in shared.items():  # the baseline's weights and BatchNorm statistics, kept
+        torch.testing.assert_close(after[name], value)
+    # Fine-tuned from them: they move; started afresh: they are not the baseline's.
+    tuned = train_planner(replace(frozen, freeze_encoders=False), source, tmp_path / "t", seed=1)
+    moved = read_planner_checkpoint(tuned["checkpoint"])["model"]
+    fresh = read_planner_checkpoint(
+        train_planner(replace(cfg, planner=planner), source, tmp_path / "f", seed=1)["checkpoint"]
+    )["model"]
+    weights = [n for n in shared if "running_" not in n and "num_batches" not in n]
+    assert any(not torch.equal(moved[n], shared[n]) for n in weights)
+    assert all(not torch.equal(fresh[n], shared[n]) for n in weights if n.endswith("weight"))
+    # Errors name what does not fit.
+    with pytest.raises(ValueError, match="instruction_global=true and planner.start_marker"):
+        train_planner(replace(frozen, planner=tiny_planner()), source, tmp_path / "x", seed=1)
+    with pytest.raises(ValueError, match=r"its 'gnn' does not fit"):
+        wide = tiny_planner(instruction_global=True, start_marker=True, gnn_hidden=24)
+        train_planner(replace(frozen, planner=wide), source, tmp_path / "y", seed=1)
+    with pytest.raises(ValueError, match="needs a GNN baseline checkpoint, got 'cmtp'"):
+        train_planner(replace(frozen, init_encoders=summary["checkpoint"]), source, tmp_path, 1)
+    with pytest.raises(ValueError, match="freeze_encoders=True: .*give init_encoders"):
+        replace(cfg, freeze_encoders=True)
+    with pytest.raises(ValueError, match="init_encoders=.*variant='gnn'"):
+        replace(gnn, init_encoders=base)
+
+
 def test_train_houses_keeps_the_first_houses_for_training_and_val_seen(train_config, tmp_path):
     write_synthetic_dataset(
         tmp_path / "data", tmp_path / "maps", synthetic_config(train_houses=2), seed=0

@@ -146,6 +146,15 @@ class PlannerTrainConfig:
     # this training: a fine-tune, say on one map kind, with a fresh optimiser, schedule and
     # epochs. Its planner config and node features must be this recipe's. None: random weights.
     init: str | None = None
+    # GNN baseline checkpoint (variant gnn, trained on the same node features and vocabulary)
+    # whose language encoder, instruction projection, start marker and GNN start this CMTP's
+    # (not in the paper, where every planner trains from scratch): CMTP reads the map through
+    # an encoder already trained to find an instruction's goal. Needs planner.instruction_global
+    # and planner.start_marker, and the baseline's GNN and language sizes. None: random weights.
+    init_encoders: str | None = None
+    # With init_encoders: keep those parts as loaded (no gradients, BatchNorm statistics
+    # unchanged), training only the map encoder, cross-modal layers and heads.
+    freeze_encoders: bool = False
     # torch intra-op threads (0 keeps torch's default).
     threads: int = 0
     # Where the model trains: "auto" (CUDA when available), "cpu", "cuda", "cuda:1", ...
@@ -188,6 +197,19 @@ class PlannerTrainConfig:
             raise ValueError(
                 "PlannerTrainConfig.prefix_first=True: expected prefixes_per_path >= 1 (with 0 "
                 "every plan step is trained already)"
+            )
+        if self.init_encoders is not None and (
+            self.planner.variant == "gnn" or self.init is not None
+        ):
+            raise ValueError(
+                f"PlannerTrainConfig.init_encoders={self.init_encoders!r}: starts a cmtp "
+                f"variant's encoders from a GNN baseline (here variant={self.planner.variant!r}, "
+                f"init={self.init!r}; init loads every weight already)"
+            )
+        if self.freeze_encoders and self.init_encoders is None:
+            raise ValueError(
+                "PlannerTrainConfig.freeze_encoders=True: freezes the encoders that "
+                "init_encoders loads; give init_encoders"
             )
         if self.init is not None and self.resume is not None:
             raise ValueError(
@@ -415,23 +437,41 @@ def global_means(loss: Means, accuracy: Means) -> tuple[torch.Tensor, float, flo
 # --- the loop --------------------------------------------------------------------------------
 
 
-def matching_checkpoint(
-    path: str, pcfg: PlannerConfig, feature_digest: str, vocab: Vocab
-) -> dict[str, Any]:
-    """The planner checkpoint at `path`, which must have been trained with `pcfg` on node
-    features of `feature_digest` and tokens of `vocab` (what resume and init load)."""
+def trained_on(path: str, feature_digest: str, vocab: Vocab) -> dict[str, Any]:
+    """The planner checkpoint at `path`, which must have been trained on node features of
+    `feature_digest` and tokens of `vocab`."""
     state = read_planner_checkpoint(path)
-    if checkpoint_planner_config(state) != pcfg or state["feature_digest"] != feature_digest:
-        raise ValueError(
-            f"{path}: checkpoint was trained with another planner config or other node features "
-            "than this recipe"
-        )
+    if state["feature_digest"] != feature_digest:
+        raise ValueError(f"{path}: checkpoint was trained on other node features than this recipe")
     digest = state.get("vocab_digest")
     if digest is not None and digest != vocab.digest:
         raise ValueError(
             f"{path}: checkpoint was trained with another vocabulary (digest {digest}) than this "
             f"dataset's (digest {vocab.digest}): its word embeddings would read other words"
         )
+    return state
+
+
+def matching_checkpoint(
+    path: str, pcfg: PlannerConfig, feature_digest: str, vocab: Vocab
+) -> dict[str, Any]:
+    """The planner checkpoint at `path`, trained with `pcfg` on node features of
+    `feature_digest` and tokens of `vocab` (what resume and init load)."""
+    state = trained_on(path, feature_digest, vocab)
+    if checkpoint_planner_config(state) != pcfg:
+        raise ValueError(
+            f"{path}: checkpoint was trained with another planner config than this recipe"
+        )
+    return state
+
+
+def baseline_checkpoint(path: str, feature_digest: str, vocab: Vocab) -> dict[str, Any]:
+    """The GNN baseline checkpoint at `path` (what init_encoders loads), trained on node features
+    of `feature_digest` and tokens of `vocab`."""
+    state = trained_on(path, feature_digest, vocab)
+    variant = checkpoint_planner_config(state).variant
+    if variant != "gnn":
+        raise ValueError(f"{path}: init_encoders needs a GNN baseline checkpoint, got {variant!r}")
     return state
 
 
@@ -491,6 +531,17 @@ def train_planner(
     device = resolve_device(config.device)
     make_deterministic(device)
     model = distributed.sync_batchnorm(build_planner(pcfg, seed).to(device), device)
+    if config.init is not None:
+        model.load_state_dict(
+            matching_checkpoint(config.init, pcfg, extractor.digest, vocab)["model"]
+        )
+    if config.init_encoders is not None and config.resume is None:  # resume has them
+        model.load_encoders(
+            baseline_checkpoint(config.init_encoders, extractor.digest, vocab)["model"],
+            config.init_encoders,
+        )
+    if config.freeze_encoders:
+        model.freeze_encoders()
     opt = torch.optim.AdamW(param_groups(model, config.weight_decay), lr=config.lr)
     min_last = 2 * world  # a smaller last batch joins the one before: two samples per rank
     steps_per_epoch = len(batch_starts(len(train), config.batch_size, min_last))
@@ -503,10 +554,6 @@ def train_planner(
         torch.manual_seed(distributed.rank_seed(seed))  # dropout differs between ranks
     history: list[dict[str, float]] = []
     first_epoch = 0
-    if config.init is not None:
-        model.load_state_dict(
-            matching_checkpoint(config.init, pcfg, extractor.digest, vocab)["model"]
-        )
     if config.resume is not None:
         state = matching_checkpoint(config.resume, pcfg, extractor.digest, vocab)
         model.load_state_dict(state["model"])
@@ -630,6 +677,8 @@ def train_planner(
         else None,
         "export": config.export,
         "init": config.init,
+        "init_encoders": config.init_encoders,
+        "freeze_encoders": config.freeze_encoders,
         "data_load_s": load_s,
         "train_s": train_time,
         "ranks": world,

@@ -58,8 +58,6 @@ class GNNPlanner(nn.Module):
     def forward(self, inputs: PlannerInputs) -> torch.Tensor:
         """Goal logits [B, N], -inf at padded nodes."""
         pooled = mean_pool(self.language(inputs.tokens, inputs.token_mask), inputs.token_mask)
-        b, n = inputs.node_mask.shape
-        is_start = torch.arange(n, device=inputs.start.device)[None] == inputs.start[:, None]
         nodes = self.gnn(
             inputs.node_feat,
             inputs.node_mask,
@@ -67,7 +65,7 @@ class GNNPlanner(nn.Module):
             inputs.edge_cat,
             inputs.edge_mask,
             global_feat=self.to_global(pooled),
-            node_offset=is_start[..., None] * self.start_embed,
+            node_offset=inputs.is_start()[..., None] * self.start_embed,
         )
         return self.head(nodes).squeeze(-1).masked_fill(~inputs.node_mask, -torch.inf)
 

@@ -58,6 +58,11 @@ class PlannerInputs:
         inputs.validate()
         return inputs
 
+    def is_start(self) -> torch.Tensor:
+        """bool [B, N]: each sample's start node."""
+        n = self.node_mask.shape[1]
+        return torch.arange(n, device=self.start.device)[None] == self.start[:, None]
+
     def validate(self) -> None:
         """Raise ValueError naming the field when shapes, dtypes or indices are inconsistent."""
         b, n = self.node_mask.shape

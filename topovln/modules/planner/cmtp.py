@@ -13,7 +13,8 @@ Design choices the paper leaves open:
   by the fewest-hop distance from query node to key node (one table shared by the layers, zero at
   initialisation; pairs with [STOP] have their own entry).
 - With instruction_global (an addition to the paper), the GNN's global feature is the pooled
-  instruction (as in the GNN baseline) instead of a learned vector.
+  instruction (as in the GNN baseline) instead of a learned vector; with start_marker (also an
+  addition), a learned vector is added to the start node's GNN input, as the baseline's is.
 - The [STOP] token (cmtp, cmtp_bce) is a learned vector appended to the map sequence before the
   map encoder, so it attends to the map there and to the instruction in the cross-modal layers.
 - With neighbours_only, cmtp_r may also repeat its last node (its stop action) and cmtp_ns
@@ -32,6 +33,7 @@ Design choices the paper leaves open:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
 import torch
@@ -58,6 +60,9 @@ from topovln.modules.planner.transformer import (
     LanguageEncoder,
     mean_pool,
 )
+
+# What a GNN baseline and a CMTP with instruction_global and start_marker share, by attribute.
+ENCODER_PARTS = ("language", "to_global", "start_embed", "gnn")
 
 
 @dataclass
@@ -186,6 +191,7 @@ class CMTP(nn.Module):
         self.gnn = GNN(c, learned_global=not c.instruction_global)
         self.language = LanguageEncoder(c)
         self.to_global = nn.Linear(c.d_model, c.gnn_global_dim) if c.instruction_global else None
+        self.start_embed = nn.Parameter(torch.randn(c.gnn_node_dim)) if c.start_marker else None
         self.traj_pos = nn.Embedding(c.n_traj_positions + 1, c.d_model)
         self.hop_embed = nn.Embedding(c.hop_bins + 1, c.d_model) if c.hop_bins else None
         self.turn_embed = nn.Embedding(N_TURN_IDS, c.d_model) if c.turn_embedding else None
@@ -204,6 +210,53 @@ class CMTP(nn.Module):
         self.head = nn.Linear(c.d_model, 1)
         self.stop_head = nn.Linear(c.d_model, 1) if c.variant == "cmtp_bce" else None
         self.goal_head = nn.Linear(c.d_model, 1) if c.goal_loss_weight else None
+        self.encoders_frozen = False
+
+    def load_encoders(self, baseline: Mapping[str, torch.Tensor], where: str) -> None:
+        """Start the language encoder, instruction projection, start marker and GNN from a GNN
+        baseline's weights (`baseline`: its state dict, read from `where`), which have the same
+        modules when this CMTP has instruction_global and start_marker (an addition to the
+        paper, where every planner trains from scratch)."""
+        c = self.config
+        if not (c.instruction_global and c.start_marker):
+            raise ValueError(
+                f"{where}: a GNN baseline's encoders fit a CMTP built with "
+                "planner.instruction_global=true and planner.start_marker=true"
+            )
+        for name in ENCODER_PARTS:
+            part = {
+                k[len(name) :].lstrip("."): v
+                for k, v in baseline.items()
+                if k.split(".")[0] == name
+            }
+            try:
+                if name == "start_embed":
+                    with torch.no_grad():
+                        self.start_embed.copy_(part[""])
+                else:
+                    getattr(self, name).load_state_dict(part)
+            except (KeyError, RuntimeError) as e:
+                raise ValueError(
+                    f"{where}: its {name!r} does not fit this planner (a GNN baseline's weights "
+                    f"of the same GNN and language sizes were expected): {str(e).splitlines()[0]}"
+                ) from e
+
+    def freeze_encoders(self) -> None:
+        """Train only what follows the GNN: the encoders get no gradients and stay in eval
+        mode (BatchNorm keeps its statistics) through `train()`."""
+        for name in ENCODER_PARTS:
+            getattr(self, name).requires_grad_(False)
+        self.encoders_frozen = True
+        self.train(self.training)
+
+    def train(self, mode: bool = True) -> CMTP:
+        super().train(mode)
+        if self.encoders_frozen:
+            for name in ENCODER_PARTS:
+                part = getattr(self, name)
+                if isinstance(part, nn.Module):
+                    part.eval()
+        return self
 
     def encode(self, inputs: PlannerInputs) -> Context:
         """Run the GNN and the language encoder once per batch."""
@@ -211,6 +264,9 @@ class CMTP(nn.Module):
         global_feat = None
         if self.to_global is not None:
             global_feat = self.to_global(mean_pool(lang, inputs.token_mask))
+        offset = None
+        if self.start_embed is not None:
+            offset = inputs.is_start()[..., None] * self.start_embed
         nodes = self.gnn(
             inputs.node_feat,
             inputs.node_mask,
@@ -218,6 +274,7 @@ class CMTP(nn.Module):
             inputs.edge_cat,
             inputs.edge_mask,
             global_feat=global_feat,
+            node_offset=offset,
         )
         edges = hops = None
         c = self.config

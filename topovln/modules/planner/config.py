@@ -104,6 +104,12 @@ class PlannerConfig:
     # output of the language encoder, as the GNN baseline's does, so message passing over the
     # map already knows the instruction before the cross-modal layers see the nodes.
     instruction_global: bool = False
+    # Start marker (not in the paper, where CMTP marks the start only by its trajectory
+    # position after the GNN): the cmtp variants add a learned vector to the start node's
+    # projected GNN input, as the GNN baseline always does, so message passing knows where the
+    # plan begins. With instruction_global, CMTP's GNN then sees what the baseline's does, and
+    # can start from a trained baseline's weights (PlannerTrainConfig.init_encoders).
+    start_marker: bool = False
     # Goal loss (not in the paper; 0 = off): the cmtp variants also score, at every plan step,
     # which node the path ends at (a softmax over the map's nodes read from the cross-modal
     # layers' node tokens by a head of its own), trained by cross entropy at this weight beside
@@ -238,6 +244,7 @@ class PlannerConfig:
             "turn_embedding",
             "connect_hops",
             "instruction_global",
+            "start_marker",
             "goal_decoding",
             "goal_replan",
         ):
@@ -270,6 +277,10 @@ class PlannerConfig:
             raise ValueError(
                 "PlannerConfig.instruction_global=True: variant 'gnn' conditions its GNN on the "
                 "instruction always"
+            )
+        elif self.start_marker:
+            raise ValueError(
+                "PlannerConfig.start_marker=True: variant 'gnn' marks its start node always"
             )
         elif self.connect_hops:
             raise ValueError(
