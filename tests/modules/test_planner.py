@@ -136,6 +136,7 @@ def padded_like(td: TensorDict, pad: int, seed: int) -> TensorDict:
         ({"variant": "gnn", "instruction_global": True}, "instruction_global=True"),
         ({"variant": "gnn", "start_marker": True}, "start_marker=True: variant 'gnn' marks"),
         ({"start_marker": 1}, "start_marker=1: must be True or False"),
+        ({"goal_prior": True}, "goal_prior=True: adds to the goal head"),
         ({"cross_layers": 0}, "cross_layers=0"),
         ({"variant": "gnn", "beam_width": 3}, "beam_width=3"),
         ({"max_steps": 40}, "n_traj_positions=32"),
@@ -882,6 +883,27 @@ def test_cmtp_with_a_gnn_baselines_encoders_encodes_the_map_as_the_baseline() ->
     assert not cmtp.gnn.training and not cmtp.language.training and cmtp.map_encoder.training
     trainable = {n for n, p in cmtp.named_parameters() if p.requires_grad}
     assert trainable and not any(n.split(".")[0] in ENCODER_PARTS for n in trainable)
+
+
+def test_a_goal_prior_from_a_gnn_baseline_starts_the_goal_head_at_the_baselines_goal() -> None:
+    td = random_batch(12, b=5, n_max=8)
+    inputs = PlannerInputs.from_tensordict(td)
+    baseline = build_planner(cpu_config(variant="gnn"), seed=0).eval()
+    config = cpu_config(
+        instruction_global=True, start_marker=True, goal_loss_weight=0.5, goal_prior=True
+    )
+    cmtp = build_planner(config, seed=1).eval()
+    cmtp.load_encoders(baseline.state_dict(), "baseline.pt")
+    goal = cmtp.step(cmtp.encode(inputs), inputs.start[:, None]).goal_logits
+    torch.testing.assert_close(goal, baseline(inputs))
+    cmtp.freeze_encoders()
+    assert not cmtp.goal_prior.weight.requires_grad and cmtp.goal_head.weight.requires_grad
+    # Trained, the goal head corrects the prior: the goal moves off the baseline's.
+    with torch.no_grad():
+        cmtp.goal_head.bias.fill_(0.0), cmtp.goal_head.weight.normal_()
+    assert not torch.allclose(
+        cmtp.step(cmtp.encode(inputs), inputs.start[:, None]).goal_logits, goal
+    )
 
 
 def test_goal_decoding_plans_shortest_paths_to_the_goal_heads_node() -> None:

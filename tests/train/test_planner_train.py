@@ -386,12 +386,15 @@ def test_init_encoders_start_cmtp_from_a_gnn_baseline_and_can_freeze_them(
     shared = {n: v for n, v in baseline.items() if n.split(".")[0] != "head"}
     assert any(n.startswith("gnn.") for n in shared) and "start_embed" in shared
     planner = tiny_planner(instruction_global=True, start_marker=True)
-    frozen = replace(cfg, planner=planner, init_encoders=base, freeze_encoders=True)
+    prior = replace(planner, goal_loss_weight=0.5, goal_prior=True)
+    frozen = replace(cfg, planner=prior, init_encoders=base, freeze_encoders=True)
     summary = train_planner(frozen, source, tmp_path / "frozen", seed=1)
     assert summary["init_encoders"] == base and summary["freeze_encoders"]
     after = read_planner_checkpoint(summary["checkpoint"])["model"]
     for name, value in shared.items():  # the baseline's weights and BatchNorm statistics, kept
         torch.testing.assert_close(after[name], value)
+    for name in ("weight", "bias"):  # the goal prior is the baseline's goal head, kept
+        torch.testing.assert_close(after[f"goal_prior.{name}"], baseline[f"head.{name}"])
     # Fine-tuned from them: they move; started afresh: they are not the baseline's.
     tuned = train_planner(replace(frozen, freeze_encoders=False), source, tmp_path / "t", seed=1)
     moved = read_planner_checkpoint(tuned["checkpoint"])["model"]

@@ -150,10 +150,11 @@ class PlannerTrainConfig:
     # whose language encoder, instruction projection, start marker and GNN start this CMTP's
     # (not in the paper, where every planner trains from scratch): CMTP reads the map through
     # an encoder already trained to find an instruction's goal. Needs planner.instruction_global
-    # and planner.start_marker, and the baseline's GNN and language sizes. None: random weights.
+    # and planner.start_marker, and the baseline's GNN and language sizes; with planner.goal_prior
+    # the baseline's goal head fills the prior. None: random weights.
     init_encoders: str | None = None
-    # With init_encoders: keep those parts as loaded (no gradients, BatchNorm statistics
-    # unchanged), training only the map encoder, cross-modal layers and heads.
+    # With init_encoders: keep those parts (and a goal prior) as loaded (no gradients, BatchNorm
+    # statistics unchanged), training only the map encoder, cross-modal layers and heads.
     freeze_encoders: bool = False
     # torch intra-op threads (0 keeps torch's default).
     threads: int = 0

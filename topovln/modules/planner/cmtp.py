@@ -14,7 +14,9 @@ Design choices the paper leaves open:
   initialisation; pairs with [STOP] have their own entry).
 - With instruction_global (an addition to the paper), the GNN's global feature is the pooled
   instruction (as in the GNN baseline) instead of a learned vector; with start_marker (also an
-  addition), a learned vector is added to the start node's GNN input, as the baseline's is.
+  addition), a learned vector is added to the start node's GNN input, as the baseline's is;
+  with goal_prior (also an addition), the goal head adds a linear score of the GNN's nodes
+  (filled from a baseline's head by init_encoders) to its own, which starts at zero.
 - The [STOP] token (cmtp, cmtp_bce) is a learned vector appended to the map sequence before the
   map encoder, so it attends to the map there and to the instruction in the cross-modal layers.
 - With neighbours_only, cmtp_r may also repeat its last node (its stop action) and cmtp_ns
@@ -61,8 +63,15 @@ from topovln.modules.planner.transformer import (
     mean_pool,
 )
 
-# What a GNN baseline and a CMTP with instruction_global and start_marker share, by attribute.
-ENCODER_PARTS = ("language", "to_global", "start_embed", "gnn")
+# What a GNN baseline and a CMTP with instruction_global and start_marker (and goal_prior) share:
+# CMTP's attribute -> the baseline's.
+ENCODER_PARTS = {
+    "language": "language",
+    "to_global": "to_global",
+    "start_embed": "start_embed",
+    "gnn": "gnn",
+    "goal_prior": "head",
+}
 
 
 @dataclass
@@ -210,41 +219,52 @@ class CMTP(nn.Module):
         self.head = nn.Linear(c.d_model, 1)
         self.stop_head = nn.Linear(c.d_model, 1) if c.variant == "cmtp_bce" else None
         self.goal_head = nn.Linear(c.d_model, 1) if c.goal_loss_weight else None
+        self.goal_prior = nn.Linear(c.gnn_out_dim, 1) if c.goal_prior else None
+        if self.goal_prior is not None:  # the goal is the prior's until training corrects it
+            nn.init.zeros_(self.goal_head.weight), nn.init.zeros_(self.goal_head.bias)
         self.encoders_frozen = False
 
+    def encoder_parts(self) -> dict[str, str]:
+        """This CMTP's parts that a GNN baseline's weights fill: attribute -> baseline's name."""
+        return {
+            mine: theirs
+            for mine, theirs in ENCODER_PARTS.items()
+            if getattr(self, mine) is not None
+        }
+
     def load_encoders(self, baseline: Mapping[str, torch.Tensor], where: str) -> None:
-        """Start the language encoder, instruction projection, start marker and GNN from a GNN
-        baseline's weights (`baseline`: its state dict, read from `where`), which have the same
-        modules when this CMTP has instruction_global and start_marker (an addition to the
-        paper, where every planner trains from scratch)."""
+        """Start the language encoder, instruction projection, start marker and GNN (and with
+        goal_prior the prior's head) from a GNN baseline's weights (`baseline`: its state dict,
+        read from `where`), which have the same modules when this CMTP has instruction_global
+        and start_marker (an addition to the paper, where every planner trains from scratch)."""
         c = self.config
         if not (c.instruction_global and c.start_marker):
             raise ValueError(
                 f"{where}: a GNN baseline's encoders fit a CMTP built with "
                 "planner.instruction_global=true and planner.start_marker=true"
             )
-        for name in ENCODER_PARTS:
+        for mine, theirs in self.encoder_parts().items():
             part = {
-                k[len(name) :].lstrip("."): v
+                k[len(theirs) :].lstrip("."): v
                 for k, v in baseline.items()
-                if k.split(".")[0] == name
+                if k.split(".")[0] == theirs
             }
             try:
-                if name == "start_embed":
+                if mine == "start_embed":
                     with torch.no_grad():
                         self.start_embed.copy_(part[""])
                 else:
-                    getattr(self, name).load_state_dict(part)
+                    getattr(self, mine).load_state_dict(part)
             except (KeyError, RuntimeError) as e:
                 raise ValueError(
-                    f"{where}: its {name!r} does not fit this planner (a GNN baseline's weights "
+                    f"{where}: its {theirs!r} does not fit this planner (a GNN baseline's weights "
                     f"of the same GNN and language sizes were expected): {str(e).splitlines()[0]}"
                 ) from e
 
     def freeze_encoders(self) -> None:
-        """Train only what follows the GNN: the encoders get no gradients and stay in eval
-        mode (BatchNorm keeps its statistics) through `train()`."""
-        for name in ENCODER_PARTS:
+        """Train only what follows the GNN: the encoders (and a goal prior) get no gradients
+        and stay in eval mode (BatchNorm keeps its statistics) through `train()`."""
+        for name in self.encoder_parts():
             getattr(self, name).requires_grad_(False)
         self.encoders_frozen = True
         self.train(self.training)
@@ -252,7 +272,7 @@ class CMTP(nn.Module):
     def train(self, mode: bool = True) -> CMTP:
         super().train(mode)
         if self.encoders_frozen:
-            for name in ENCODER_PARTS:
+            for name in self.encoder_parts():
                 part = getattr(self, name)
                 if isinstance(part, nn.Module):
                     part.eval()
@@ -341,6 +361,8 @@ class CMTP(nn.Module):
         goal_logits = None
         if self.goal_head is not None:
             goal_logits = self.goal_head(x[:, :n]).squeeze(-1)
+            if self.goal_prior is not None:
+                goal_logits = goal_logits + self.goal_prior(context.nodes).squeeze(-1)
             goal_logits = goal_logits.masked_fill(~context.node_mask, -torch.inf)
         return StepOutput(node_logits, stop_logit, attention, goal_logits)
 

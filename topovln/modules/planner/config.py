@@ -124,6 +124,12 @@ class PlannerConfig:
     # scored by the log of the probability on them together. The success radius holds 4-7
     # nodes on average; "last_node" penalises the choice of any but one of them.
     goal_target: str = "last_node"
+    # Goal prior (not in the paper; needs goal_loss_weight > 0): the goal head's score of each
+    # node adds a linear score of the node's GNN encoding, as the GNN baseline scores its goal,
+    # and the goal head itself starts at zero. With PlannerTrainConfig.init_encoders that score
+    # is the baseline's trained head, so goal decoding starts as the baseline's plan and the
+    # cross-modal layers learn a correction to the baseline's goal rather than the goal anew.
+    goal_prior: bool = False
     # Decode by the goal head (needs goal_loss_weight > 0; not in the paper): the plan is the
     # fewest-hop path over the edges from the start to the reachable node that the goal head
     # scores highest at the first step, as the GNN baseline decodes. A diagnostic that parts
@@ -220,6 +226,11 @@ class PlannerConfig:
                 "PlannerConfig.goal_decoding=True: decodes by the goal head, which only a "
                 "planner trained with goal_loss_weight > 0 has"
             )
+        if self.goal_prior and not self.goal_loss_weight:
+            raise ValueError(
+                "PlannerConfig.goal_prior=True: adds to the goal head, which only a planner "
+                "with goal_loss_weight > 0 has"
+            )
         if self.goal_decoding and self.beam_width != 1:
             raise ValueError(
                 f"PlannerConfig.beam_width={self.beam_width!r}: goal_decoding plans one "
@@ -245,6 +256,7 @@ class PlannerConfig:
             "connect_hops",
             "instruction_global",
             "start_marker",
+            "goal_prior",
             "goal_decoding",
             "goal_replan",
         ):
