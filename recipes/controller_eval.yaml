@@ -2,7 +2,8 @@
 # predefined plans, seen and unseen houses, unbiased and sigma^2 in {5, 3, 2}; writes results.json.
 #   topovln run recipes/controller_eval.yaml checkpoint=runs/controller_dagger-<time>/controller.pt
 # Diagnostics: oracle=localisation (privileged k), oracle=controller (the expert's directions and
-# localisation in place of C_high: what the rest of the pipeline allows); rotation_ensemble=8;
+# localisation in place of C_high: what the rest of the pipeline allows); rotation_ensemble=8
+# (and mirror_ensemble=true: each rotation also read mirrored);
 # low_level=clearance (C_low keeps off what the depth shows in the way; the paper's: facing),
 # low_level=clearance_memory (and off where it bumped lately: what lies below the view);
 # sector_samples=3000 (C_high alone on fresh expert samples, seen against unseen houses;

@@ -235,11 +235,13 @@ def test_sector_scores_on_fresh_expert_samples(
         return real(model, samples, name)
 
     monkeypatch.setattr(controller_eval, "accuracy", recording)
-    ensembled = replace(cfg, unseen_scenes=(), rotation_ensemble=8)
+    ensembled = replace(cfg, unseen_scenes=(), rotation_ensemble=8, mirror_ensemble=True)
     evaluate_controller(ensembled, tmp_path / "rot", seed=0)
     (row,) = json.loads((tmp_path / "rot" / "sectors.json").read_text())
     assert row["rotation_ensemble"] == 8 and sectors[0]["rotation_ensemble"] == 1
+    assert row["mirror_ensemble"] and not sectors[0]["mirror_ensemble"]
     assert isinstance(scored[0], RotationEnsemble) and len(scored[0].shifts) == 8
+    assert scored[0].mirrors == (False, True)
     with pytest.raises(ValueError, match="rotation_ensemble=7: must be an integer dividing 24"):
         replace(cfg, rotation_ensemble=7)
 

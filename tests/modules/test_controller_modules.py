@@ -19,6 +19,8 @@ from topovln.modules.controller import (
     RotationEnsemble,
     StubbornnessBias,
     build_low_level,
+    mirror_panoramas,
+    mirror_sample,
     panorama_input,
     rotate_panoramas,
     rotate_sample,
@@ -63,6 +65,8 @@ def test_presets_construct_and_accept_overrides():
         ("low_level", "teleport", "expected one of"),
         ("max_advances", -1, "integer >= 0"),
         ("augment_rotation", 1, "True or False"),
+        ("augment_mirror", "yes", "True or False"),
+        ("mirror_ensemble", 0, "True or False"),
         ("rotation_ensemble", 5, "dividing 24"),
     ],
 )
@@ -384,6 +388,60 @@ def test_rotation_ensemble_keeps_an_equivariant_answer(rotations):
     assert torch.equal(log_probs.argmax(-1), phi)
     assert torch.allclose(log_probs.exp().sum(-1), torch.ones(5))
     assert torch.allclose(rho, torch.full((5, 1), 2.0))
+
+
+class AlwaysSector3(torch.nn.Module):
+    """A C_high double that ignores its inputs: sector 3 whatever they show."""
+
+    def forward(self, o_prev, o_curr, o_k):
+        return torch.nn.functional.one_hot(torch.full((len(o_k),), 3), 24) * 4.0, (
+            torch.ones(len(o_k), 1)
+        )
+
+
+def test_mirroring_moves_the_waypoint_sector_to_minus_phi():
+    phi = torch.tensor([0, 3, 11, 12, 23])
+    pano = bright_column_panos(phi)
+    assert torch.equal(bright_sector(mirror_panoramas(pano)), (-phi) % 24)
+    assert torch.equal(mirror_panoramas(mirror_panoramas(pano)), pano)
+    flip = torch.tensor([True, False, True, False, True])
+    o_prev, o_curr, o_k, phi_m = mirror_sample(pano, pano.clone(), pano.clone(), phi, flip)
+    assert torch.equal(phi_m, torch.where(flip, (-phi) % 24, phi))
+    for o in (o_prev, o_curr, o_k):
+        assert torch.equal(bright_sector(o), phi_m)
+
+
+@pytest.mark.parametrize("rotations", [1, 8])
+def test_mirror_ensemble_keeps_an_equivariant_answer_and_reads_mirrors_back(rotations):
+    phi = torch.tensor([0, 3, 11, 23, 17])
+    pano = bright_column_panos(phi)
+    ensemble = RotationEnsemble(BrightSectorReader(), rotations, mirror=True)
+    log_probs, rho = ensemble(pano, pano, pano)
+    assert torch.equal(log_probs.argmax(-1), phi)
+    assert torch.allclose(rho, torch.full((5, 1), 2.0))
+    # A mirror-blind answer of sector 3 reads as 3 unmirrored and as -3 = 21 mirrored.
+    log_probs, _ = RotationEnsemble(AlwaysSector3(), 1, mirror=True)(pano, pano, pano)
+    assert torch.allclose(log_probs[:, 3], log_probs[:, 21])
+    assert (log_probs[:, 3] > log_probs[:, 4]).all()
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_loss_mirror_augmentation_mirrors_half_the_samples_with_their_labels(mirror):
+    cfg = ControllerConfig.preset("cpu", augment_rotation=False, augment_mirror=mirror, **TINY)
+    seen = []
+
+    class Recorder(BrightSectorReader):
+        def forward(self, o_prev, o_curr, o_k):
+            seen.append(bright_sector(o_k))
+            return super().forward(o_prev, o_curr, o_k)
+
+    phi = torch.full((64,), 3)
+    pano = bright_column_panos(phi)
+    out = ControllerLoss(Recorder(), cfg).train()(pano, pano, pano, phi, torch.ones(64))
+    assert out["phi_accuracy"].item() == 1.0  # every label moved with its panoramas
+    mirrored = int((seen[0] == 21).sum())
+    assert int((seen[0] == 3).sum()) + mirrored == 64
+    assert 16 < mirrored < 48 if mirror else mirrored == 0
 
 
 def test_rotation_ensemble_spreads_an_orientation_blind_answer():

@@ -437,5 +437,8 @@ def test_a_recipe_picks_the_clearance_c_low_and_rotation_ensemble_of_a_learned_c
     assert ensembled.label == "Learned (sigma2=3, clearance C_low, 8 rotations)"
     c_high = ensembled.module.module[0].module.c_high
     assert isinstance(c_high, RotationEnsemble) and len(c_high.shifts) == 8
+    mirrored = build_controller_component(replace(spec, mirror_ensemble=True), ctx)
+    assert mirrored.label == "Learned (sigma2=3, clearance C_low, 8 rotations, mirrored)"
+    assert mirrored.module.module[0].module.c_high.mirrors == (False, True)
     with pytest.raises(ValueError, match="ControllerSpec.rotation_ensemble=5: must be an integer"):
         ControllerSpec("learned", checkpoint=str(path), rotation_ensemble=5)

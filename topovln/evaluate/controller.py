@@ -115,6 +115,8 @@ class ControllerEvalConfig:
     """Override of the localisation threshold d (m); null keeps the trained controller's."""
     rotation_ensemble: int | None = None
     """Override of the controller's inference-time rotation ensemble (1 = off); null keeps it."""
+    mirror_ensemble: bool | None = None
+    """Override of whether that ensemble also reads the mirrored inputs; null keeps it."""
     low_level: str | None = None
     """Override of the controller's C_low ("facing", the paper's, "clearance" or
     "clearance_memory"; `LOW_LEVEL_CONTROLLERS`); null keeps it. The clearance C_lows' camera
@@ -180,6 +182,8 @@ def evaluate_controller(config: ControllerEvalConfig, out_dir: Path, seed: int) 
         ctrl_cfg = replace(ctrl_cfg, localisation_threshold=config.localisation_threshold)
     if config.rotation_ensemble is not None:
         ctrl_cfg = replace(ctrl_cfg, rotation_ensemble=config.rotation_ensemble)
+    if config.mirror_ensemble is not None:
+        ctrl_cfg = replace(ctrl_cfg, mirror_ensemble=config.mirror_ensemble)
     ctrl_cfg = with_env_geometry(ctrl_cfg, config.env.nav, config.low_level)
     device = resolve_device(config.device)
     rows: list[dict[str, Any]] = []
@@ -225,17 +229,19 @@ def sector_scores(
     seed: int,
 ) -> dict[str, Any]:
     """C_high's accuracy on ``config.sector_samples`` fresh expert samples in ``scenes`` (as a
-    `RotationEnsemble` where ``ctrl_cfg.rotation_ensemble`` > 1, as the episodes run it)."""
+    `RotationEnsemble` where ``ctrl_cfg.rotation_ensemble`` > 1 or ``ctrl_cfg.mirror_ensemble``,
+    as the episodes run it)."""
     dagger = replace(DaggerConfig.preset("cpu"), controller=ctrl_cfg, env=config.env)
     samples = expert_samples(dagger, scenes, config.sector_samples, seed)
     device = next(c_high.parameters()).device  # where an earlier split's episodes moved it
-    model = ensembled(c_high, ctrl_cfg.rotation_ensemble)
+    model = ensembled(c_high, ctrl_cfg.rotation_ensemble, ctrl_cfg.mirror_ensemble)
     scores = accuracy(model.eval(), samples.to(device), "sector")
     return {
         "split": split,
         "scenes": list(scenes),
         "samples": len(samples),
         "rotation_ensemble": ctrl_cfg.rotation_ensemble,
+        "mirror_ensemble": ctrl_cfg.mirror_ensemble,
         **{name.removeprefix("sector_"): value for name, value in scores.items()},
     }
 

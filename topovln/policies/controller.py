@@ -204,13 +204,14 @@ def build_controller_policy(
     action_shape: tuple[int, ...] = (),
 ) -> TensorDictSequential:
     """Algorithm 1 over ``c_high``; C_low defaults to ``config.low_level``, bias to sigma2;
-    with ``config.rotation_ensemble`` > 1 C_high runs as a `RotationEnsemble`.
+    with ``config.rotation_ensemble`` > 1 (or ``config.mirror_ensemble``) C_high runs as a
+    `RotationEnsemble`.
 
     ``c_high`` maps (o_prev, o_curr, o_k) [N, H, W, 4] to (phi_logits [N, 24], rho [N, 1]), like
     `HighLevelController`; put it in eval mode for rollouts (batch norm). ``action_shape`` is the
     per-env shape of the env's action spec: () for ``Categorical(4)``.
     """
-    c_high = ensembled(c_high, config.rotation_ensemble)
+    c_high = ensembled(c_high, config.rotation_ensemble, config.mirror_ensemble)
     c_low = build_low_level(config) if c_low is None else c_low
     bias = StubbornnessBias(config.sigma2) if bias is None else bias
     return TensorDictSequential(

@@ -91,6 +91,9 @@ class ControllerSpec:
     """Average the learned C_high over this many evenly spaced whole-sector rotations of its
     inputs (a divisor of 24; 1 = off, the paper's; `RotationEnsemble`); null keeps the
     checkpoint's."""
+    mirror_ensemble: bool | None = None
+    """Also average it over the mirror images of those inputs (`RotationEnsemble`, 2 x the
+    passes); null keeps the checkpoint's."""
     label: str | None = None
     """Row label in tables; null takes the registered controller's."""
 
@@ -333,12 +336,17 @@ def _learned(spec: ControllerSpec, context: AgentContext) -> BuiltController:
         sigma2=spec.sigma2,
         low_level=spec.low_level or config.low_level,
         rotation_ensemble=spec.rotation_ensemble or config.rotation_ensemble,
+        mirror_ensemble=(
+            config.mirror_ensemble if spec.mirror_ensemble is None else spec.mirror_ensemble
+        ),
     )
     settings = ["unbiased" if spec.sigma2 is None else f"sigma2={spec.sigma2:g}"]
     if config.low_level != "facing":
         settings.append(f"{config.low_level} C_low")
     if config.rotation_ensemble > 1:
         settings.append(f"{config.rotation_ensemble} rotations")
+    if config.mirror_ensemble:
+        settings.append("mirrored")
     return BuiltController(
         build_controller_policy(config, c_high),
         f"Learned ({', '.join(settings)})",

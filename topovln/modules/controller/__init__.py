@@ -5,7 +5,13 @@ from topovln.modules.controller.config import PRESETS, ControllerConfig, check_r
 from topovln.modules.controller.encoder import PanoramaEncoder, panorama_input
 from topovln.modules.controller.ensemble import RotationEnsemble, ensembled
 from topovln.modules.controller.heads import HighLevelController
-from topovln.modules.controller.loss import ControllerLoss, rotate_panoramas, rotate_sample
+from topovln.modules.controller.loss import (
+    ControllerLoss,
+    mirror_panoramas,
+    mirror_sample,
+    rotate_panoramas,
+    rotate_sample,
+)
 from topovln.modules.controller.low_level import (
     LOW_LEVEL_CONTROLLERS,
     ClearanceController,
@@ -34,6 +40,8 @@ __all__ = [
     "check_rotation_ensemble",
     "ensembled",
     "panorama_input",
+    "mirror_panoramas",
+    "mirror_sample",
     "rotate_panoramas",
     "rotate_sample",
 ]

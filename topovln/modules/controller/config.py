@@ -91,11 +91,17 @@ class ControllerConfig:
     rho_loss_weight: float = 0.5
     # Random whole-sector rotation of each training sample (panoramas and phi together).
     augment_rotation: bool = True
+    # Also mirror half the training samples (panoramas of the mirror-image house, phi -> -phi;
+    # an addition to the paper, off in both presets).
+    augment_mirror: bool = False
     # Seed of the torch generators of the rotation augmentation and the DAgger mixing.
     seed: int = 0
     # Inference only: average C_high over this many evenly spaced whole-sector rotations of its
     # inputs (a divisor of 24; 1 = off, as in the paper). See modules/controller/ensemble.py.
     rotation_ensemble: int = 1
+    # Inference only: also average over the mirrored inputs of each rotation (2 x the passes;
+    # an addition to the paper). See modules/controller/ensemble.py.
+    mirror_ensemble: bool = False
 
     def __post_init__(self) -> None:
         for name in (
@@ -154,11 +160,11 @@ class ControllerConfig:
                 raise ValueError(f"ControllerConfig.{name}={value!r}: must be a number >= 0")
         check_low_level("ControllerConfig.low_level", self.low_level)
         LOW_LEVEL_CONTROLLERS[self.low_level].from_config(self)  # its own checks (geometry)
-        if not isinstance(self.augment_rotation, bool):
-            raise ValueError(
-                f"ControllerConfig.augment_rotation={self.augment_rotation!r}: "
-                "must be True or False"
-            )
+        for name in ("augment_rotation", "augment_mirror", "mirror_ensemble"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(
+                    f"ControllerConfig.{name}={getattr(self, name)!r}: must be True or False"
+                )
 
     @classmethod
     def preset(cls, name: str, **overrides: Any) -> ControllerConfig:

@@ -5,6 +5,10 @@ columns) moves what was in sector ``s`` to sector ``s - k`` (docs/architecture.m
 direction becomes ``phi - k``; the distance rho does not change (the appendix says "rotating all
 observation panoramas and rho", but only the direction phi depends on the orientation).
 
+Mirroring all three (column ``c`` <- column ``-c``; an addition to the paper, `augment_mirror`)
+gives the panoramas of the mirror-image house (world yaw -> -yaw, the lights' arrangement
+mirrored too), whose direction is ``-phi``; rho does not change.
+
 Example:
     >>> loss_fn = ControllerLoss(HighLevelController(cfg), cfg)
     >>> out = loss_fn(o_prev, o_curr, o_k, phi, rho)  # panoramas [B, H, W, 4], phi [B], rho [B]
@@ -46,8 +50,29 @@ def rotate_sample(
     return (*rotated, (phi - shift.to(phi.device)) % N_SECTORS)
 
 
+def mirror_panoramas(pano: torch.Tensor) -> torch.Tensor:
+    """Each panorama [N, H, W, C] of the mirror-image world (yaw -> -yaw): column c of the
+    result is column -c (mod W), so what was in sector s is in sector -s."""
+    w = pano.shape[2]
+    return pano[:, :, (-torch.arange(w, device=pano.device)) % w]
+
+
+def mirror_sample(
+    o_prev: torch.Tensor,
+    o_curr: torch.Tensor,
+    o_k: torch.Tensor,
+    phi: torch.Tensor,
+    flip: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Mirror the samples where ``flip`` (bool [N]) is set; returns the panoramas and phi."""
+    where = flip.to(o_curr.device)[:, None, None, None]
+    mirrored = tuple(torch.where(where, mirror_panoramas(o), o) for o in (o_prev, o_curr, o_k))
+    return (*mirrored, torch.where(flip.to(phi.device), (-phi) % N_SECTORS, phi))
+
+
 class ControllerLoss(nn.Module):
-    """Weighted CE + MSE of a `HighLevelController`; rotation augmentation in training mode.
+    """Weighted CE + MSE of a `HighLevelController`; rotation (and with augment_mirror, mirror)
+    augmentation in training mode.
 
     ``forward`` returns a TensorDict with ``loss`` (the sum of ``loss_phi`` and ``loss_rho``, the
     weighted terms) and the detached metrics ``phi_accuracy`` and ``rho_abs_error`` (metres).
@@ -76,6 +101,9 @@ class ControllerLoss(nn.Module):
         if self.training and self.config.augment_rotation:
             shift = torch.randint(N_SECTORS, (n,), generator=self.generator)
             o_prev, o_curr, o_k, phi = rotate_sample(o_prev, o_curr, o_k, phi, shift)
+        if self.training and self.config.augment_mirror:  # half the samples, drawn after shift
+            flip = torch.rand(n, generator=self.generator) < 0.5
+            o_prev, o_curr, o_k, phi = mirror_sample(o_prev, o_curr, o_k, phi, flip)
         phi_logits, rho_pred = self.c_high(o_prev, o_curr, o_k)
         rho_pred = rho_pred.squeeze(-1)
         loss_phi = self.config.phi_loss_weight * F.cross_entropy(phi_logits, phi)
