@@ -39,9 +39,9 @@ __all__ = [
     "check_low_level",
     "check_rotation_ensemble",
     "ensembled",
-    "panorama_input",
     "mirror_panoramas",
     "mirror_sample",
+    "panorama_input",
     "rotate_panoramas",
     "rotate_sample",
 ]
