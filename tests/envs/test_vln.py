@@ -70,6 +70,40 @@ def test_reset_loads_the_episode_its_map_and_an_empty_plan(vln_setup, env):
     assert gt[gt >= 0].tolist() == list(ep.node_path("ag"))
 
 
+def test_start_frame_edges_are_read_from_each_episodes_start_heading(vln_setup, env):
+    td = env.reset()
+    topo = env.maps_of(env.episode.scene_id)
+    assert td[keys.MAP_EDGE_CAT][: len(topo.edges)].tolist() == topo.edge_cat.tolist()
+    turned = VLNEnv(
+        env_config(vln_setup, edge_frame="start", map_kind="predefined"), vln_setup["config"]
+    )
+    try:
+        first = turned.episodes[0]
+        other = next(ep for ep in turned.episodes if ep.start_heading != first.start_heading)
+        turned.close()
+        ids = (first.episode_id, other.episode_id)
+        config = env_config(vln_setup, edge_frame="start", map_kind="predefined", episode_ids=ids)
+        turned = VLNEnv(config, vln_setup["config"])
+        check_env_specs(turned)
+        seen = set()
+        for _ in range(2):  # the two episodes in turn
+            td = turned.reset()
+            ep, topo = turned.episode, turned.maps_of(turned.episode.scene_id)
+            seen.add(ep.episode_id)
+            e = len(topo.edges)
+            cats = topo.edge_categories(ep.start_heading)
+            assert td[keys.MAP_EDGE_CAT][:e].tolist() == cats.tolist()
+            assert (td[keys.MAP_EDGE_CAT][e:] == 0).all()
+        assert seen == set(ids)
+        assert not np.array_equal(  # the same house's map, read from two headings
+            topo.edge_categories(first.start_heading), topo.edge_categories(other.start_heading)
+        )
+    finally:
+        turned.close()
+    with pytest.raises(ValueError, match="edge_frame='agent'"):
+        env_config(vln_setup, edge_frame="agent")
+
+
 def test_the_env_carries_the_plan_and_executes_the_expert_action(env):
     td = env.reset()
     path = td[keys.TASK_GT_NODES]

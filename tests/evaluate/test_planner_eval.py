@@ -14,9 +14,11 @@ import torch
 from topovln.evaluate.planner import PlannerEvalConfig, PlannerModelEntry, evaluate_planners
 from topovln.jobs.planner import open_dataset
 from topovln.modules.planner import PlannerConfig
+from topovln.modules.planner.checkpoint import read_planner_checkpoint, save_planner_checkpoint
 from topovln.recipes import load_recipe, recipe_from_dict
 from topovln.tracking import run_recipe
 from topovln.train.planner import train_planner
+from topovln.train.planner_data import load_planner_data
 from topovln.viz.attention import attention_figure
 
 MODELS = {"GNN": "gnn", "CMTP": "cmtp", "CMTP-NS": "cmtp_ns"}
@@ -452,3 +454,31 @@ def test_compare_names_a_missing_plan(evaluated, tmp_path):
     (broken / "plans.json").unlink()
     with pytest.raises(FileNotFoundError, match="plans.json: no such file"):
         compare_runs(broken, broken, "CMTP", "GNN")
+
+
+def test_each_model_reads_edges_in_its_own_frame(trained, tmp_path, monkeypatch):
+    import topovln.evaluate.planner as planner_eval
+
+    root, source = trained
+    state = read_planner_checkpoint(root / "GNN.pt")
+    state["planner_config"]["edge_frame"] = "start"
+    save_planner_checkpoint(tmp_path / "GNN-start.pt", state)
+    frames = []
+
+    def recording(*args, **kwargs):
+        frames.append(kwargs["edge_frame"])
+        return load_planner_data(*args, **kwargs)
+
+    monkeypatch.setattr(planner_eval, "load_planner_data", recording)
+    models = (
+        PlannerModelEntry("GNN", str(root / "GNN.pt")),
+        PlannerModelEntry("GNN (start frame)", str(tmp_path / "GNN-start.pt")),
+    )
+    cfg = eval_config(
+        root, models=models, kinds=("ag",), splits=("val_seen",), attention_model=None
+    )
+    rows = evaluate_planners(cfg, source, tmp_path, seed=0).rows
+    assert frames == ["world", "start"] and [r["model"] for r in rows] == [m.name for m in models]
+    # The synthetic episodes all start facing +x, where the two frames are one: the same plans.
+    plans = json.loads((tmp_path / "plans.json").read_text())
+    assert plans["GNN"] == plans["GNN (start frame)"]

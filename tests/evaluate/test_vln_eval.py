@@ -521,3 +521,39 @@ def test_goal_decoding_cmtp_planner_needs_a_goal_head(vln_setup, tmp_path):
     assert replanned.module.module.model.config.goal_replan
     with pytest.raises(ValueError, match="goal_replan applies to learned cmtp planners"):
         build_planner_component(PlannerSpec("shortest_path", goal_replan=True), ctx)
+
+
+def test_a_start_frame_planner_gets_an_env_of_start_frame_edges(vln_setup, tmp_path):
+    from dataclasses import replace
+
+    from topovln.evaluate.vln import Agent, EnvNeeds, VLNEvalConfig, env_config
+    from topovln.modules.planner.checkpoint import (
+        load_planner,
+        read_planner_checkpoint,
+        save_planner_checkpoint,
+    )
+    from topovln.policies.registry import (
+        AgentContext,
+        ControllerSpec,
+        PlannerSpec,
+        build_controller_component,
+        build_planner_component,
+    )
+
+    _, pcfg, _, _ = load_planner(vln_setup["planner"])
+    state = read_planner_checkpoint(vln_setup["planner"])
+    state["planner_config"] = asdict(replace(pcfg, edge_frame="start"))
+    save_planner_checkpoint(tmp_path / "start.pt", state)
+    ctx = AgentContext("ag", pcfg.max_steps + 1, load_vocab(vln_setup["data"]))
+    controller = build_controller_component(ControllerSpec("expert"), ctx)
+
+    def env_frame(checkpoint) -> str:
+        planner = build_planner_component(PlannerSpec("cmtp", str(checkpoint)), ctx)
+        needs = EnvNeeds.of(Agent(planner=planner, controller=controller))
+        return env_config(VLNEvalConfig(), needs, "ag", "val_unseen", ()).edge_frame
+
+    assert env_frame(vln_setup["planner"]) == "world"
+    assert env_frame(tmp_path / "start.pt") == "start"
+    # Agents without a learned planner read no edges and share the learned agents' env.
+    oracle = build_planner_component(PlannerSpec("shortest_path"), ctx)
+    assert EnvNeeds.of(Agent(planner=oracle, controller=controller)).edge_frame is None

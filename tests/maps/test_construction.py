@@ -62,6 +62,16 @@ def test_edge_categories_match_polar_geometry():
     assert list(cats) == [0, 7, 14, 18, 4, 22]
 
 
+def test_edge_categories_in_an_agents_frame_turn_with_its_heading():
+    src, dst = np.zeros((2, 2)), np.array([[0.0, 1.0], [-3.0, 0.0]])  # north 1 m, west 3 m
+    assert edge_category(src, dst).tolist() == [6, 13]  # world: north is bin 2, west bin 4
+    facing_north = edge_category(src, dst, math.pi / 2)
+    assert category_parts(facing_north)[0].tolist() == [0, 2]  # ahead, and west on its left
+    facing_west = edge_category(src, dst, math.radians(180))
+    assert category_parts(facing_west)[0].tolist() == [6, 0]  # north on its right, west ahead
+    assert category_parts(facing_west)[1].tolist() == category_parts(facing_north)[1].tolist()
+
+
 def test_sparsify_straight_corridor(grid):
     traj = np.stack([np.arange(0.5, 5.6, 0.25), np.full(21, 3.0)], axis=1)
     kept = sparsify_trajectory(grid, traj, ReachabilityConfig())

@@ -37,6 +37,10 @@ def test_from_graph_lists_both_directions_with_categories():
     assert cat[(1, 2)] == 2 * 3 + 2  # north, 6 m
     assert sorted(topo.neighbours(1)) == [0, 2]
     assert topo.nearest_node([2.6, 0.5]) == 1
+    # Read from an agent facing north: east is on its right, west on its left, north ahead.
+    assert topo.edge_categories().tolist() == topo.edge_cat.tolist()
+    north = dict(zip(map(tuple, topo.edges), topo.edge_categories(np.pi / 2), strict=True))
+    assert (north[(0, 1)], north[(1, 0)], north[(1, 2)]) == (6 * 3 + 1, 2 * 3 + 1, 0 * 3 + 2)
 
 
 def test_save_load_round_trip(tmp_path):

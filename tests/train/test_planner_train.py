@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from topovln import keys
+from topovln.data.episode import heading_from_steps
 from topovln.devices import weights_digest
 from topovln.jobs.planner import open_dataset
 from topovln.modules.features import build_extractor
@@ -21,7 +22,12 @@ from topovln.modules.planner.checkpoint import (
     save_planner_checkpoint,
 )
 from topovln.train.planner import PlannerTrainConfig, plan_outcomes, train_planner, warmup_linear
-from topovln.train.planner_data import episode_samples, load_planner_data, map_kinds
+from topovln.train.planner_data import (
+    PlannerData,
+    episode_samples,
+    load_planner_data,
+    map_kinds,
+)
 from topovln.train.planner_synthetic import synthetic_config, tiny_planner, write_synthetic_dataset
 from topovln.world import scene_id
 
@@ -73,6 +79,34 @@ def test_batches_pad_maps_tokens_and_paths(dataset, train_config):
     assert all(np.array_equal(a, b) for a, b in zip(bucketed, again, strict=True))
     assert data.pad_fraction(bucketed) <= data.pad_fraction(plain)
     assert data.pad_fraction([np.array([0])]) == 0.0
+
+
+def test_start_frame_edge_categories_turn_with_each_episodes_start_heading(dataset, train_config):
+    cfg = train_config(dataset)
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    extractor = build_extractor(cfg.features)
+    args = (source, "train", ("ag",), extractor, cfg.features.cache_dir, 10)
+    world = load_planner_data(*args)
+    assert load_planner_data(*args, edge_frame="start").edge_frame == "start"
+    # The synthetic episodes all start facing +x; turn them every way.
+    turned = [
+        replace(x, episode=replace(x.episode, start_heading=heading_from_steps(5 * i)))
+        for i, x in enumerate(world.samples)
+    ]
+    start = PlannerData(turned, world.maps, world.grids, edge_frame="start")
+    world = PlannerData(turned, world.maps, world.grids)
+    rows = np.arange(len(start))
+    w, s = world.collate(rows), start.collate(rows)
+    for i in rows:
+        topo, heading = start.topo(i), start.samples[i].episode.start_heading
+        e = len(topo.edges)
+        assert w[keys.MAP_EDGE_CAT][i, :e].tolist() == topo.edge_cat.tolist()
+        assert s[keys.MAP_EDGE_CAT][i, :e].tolist() == topo.edge_categories(heading).tolist()
+    assert not torch.equal(w[keys.MAP_EDGE_CAT], s[keys.MAP_EDGE_CAT])
+    for key in (keys.MAP_NODE_FEAT, keys.MAP_EDGE_INDEX, PLAN_TARGET):  # only the frame differs
+        assert torch.equal(w[key], s[key])
+    with pytest.raises(ValueError, match="edge_frame='north'"):
+        load_planner_data(*args, edge_frame="north")
 
 
 def test_label_features_read_each_maps_house(dataset, train_config):
@@ -410,6 +444,9 @@ def test_init_encoders_start_cmtp_from_a_gnn_baseline_and_can_freeze_them(
     with pytest.raises(ValueError, match=r"its 'gnn' does not fit"):
         wide = tiny_planner(instruction_global=True, start_marker=True, gnn_hidden=24)
         train_planner(replace(frozen, planner=wide), source, tmp_path / "y", seed=1)
+    with pytest.raises(ValueError, match="read edges in the 'world' frame, this planner in"):
+        turned = replace(frozen.planner, edge_frame="start")
+        train_planner(replace(frozen, planner=turned), source, tmp_path / "z", seed=1)
     with pytest.raises(ValueError, match="needs a GNN baseline checkpoint, got 'cmtp'"):
         train_planner(replace(frozen, init_encoders=summary["checkpoint"]), source, tmp_path, 1)
     with pytest.raises(ValueError, match="freeze_encoders=True: .*give init_encoders"):

@@ -66,7 +66,7 @@ from topovln.envs.motion import MOTION_METRICS, MotionStats
 from topovln.envs.nav import NavEnv, NavEnvConfig
 from topovln.envs.plan_expert import PlanExpert
 from topovln.expert import ExpertConfig, ExpertPlanner
-from topovln.maps import MAP_KINDS, TopoMap, node_feature_path
+from topovln.maps import EDGE_FRAMES, MAP_KINDS, TopoMap, node_feature_path
 from topovln.sim import Action, AgentState, PanoramaConfig, SimConfig
 
 ACTION_EXPERT = -1  # "take the plan expert's action" (the expert controller diagnostic)
@@ -117,6 +117,9 @@ class VLNEnvConfig:
     need none)."""
     feature_dir: str = "cache/node_feat"
     """Folder of the cached node features (``topovln.maps.node_feature_path``)."""
+    edge_frame: str = "world"
+    """Frame of ``("map", "edge_cat")``'s directions (``topovln.maps.EDGE_FRAMES``): "world",
+    the map's, or "start", the episode's start heading (a planner's ``edge_frame``)."""
     expert: ExpertConfig = field(default_factory=ExpertConfig)
     """The plan expert's planner (for ``ACTION_EXPERT``)."""
     reach_radius: float = 0.5
@@ -129,6 +132,10 @@ class VLNEnvConfig:
         if self.map_kind not in MAP_KINDS:
             raise ValueError(
                 f"VLNEnvConfig.map_kind={self.map_kind!r}: expected one of {MAP_KINDS}"
+            )
+        if self.edge_frame not in EDGE_FRAMES:
+            raise ValueError(
+                f"VLNEnvConfig.edge_frame={self.edge_frame!r}: expected one of {EDGE_FRAMES}"
             )
         if self.sampling not in SAMPLINGS:
             raise ValueError(
@@ -445,7 +452,7 @@ class VLNEnv(NavEnv):
                 "node_feat": m.node_feat,
                 "node_mask": m.node_mask,
                 "edge_index": m.edge_index,
-                "edge_cat": m.edge_cat,
+                "edge_cat": self._edge_cat(m, ep),
                 "edge_mask": m.edge_mask,
             },
             "instr": {"tokens": instr, "mask": torch.arange(cfg.max_instr_len) < len(tokens)},
@@ -454,6 +461,14 @@ class VLNEnv(NavEnv):
             "goal": torch.tensor(ep.goal_position, dtype=torch.float32),
             "gt_nodes": gt,
         }
+
+    def _edge_cat(self, m: _MapTensors, ep: Episode) -> torch.Tensor:
+        """The map's padded edge categories in the config's frame for episode ``ep``."""
+        if self.vln_config.edge_frame == "world":
+            return m.edge_cat
+        cats = torch.zeros_like(m.edge_cat)
+        cats[: len(m.topo.edges)] = torch.from_numpy(m.topo.edge_categories(ep.start_heading))
+        return cats
 
     def _task_observation(self) -> dict[str, Any]:
         fixed, plan = self._episode_keys, self._plan

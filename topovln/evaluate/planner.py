@@ -305,7 +305,7 @@ def evaluate_planners(
     out_dir = Path(out_dir)
     vocab = load_vocab(config.dataset)
     extractors: dict[str, NodeFeatureExtractor] = {}
-    datasets: dict[tuple[str, str, str, int], PlannerData] = {}
+    datasets: dict[tuple[str, str, str, int, str], PlannerData] = {}
 
     def data_for(
         fcfg: FeatureConfig, pcfg: PlannerConfig, digest: str, split: str, kind: str
@@ -317,10 +317,16 @@ def evaluate_planners(
                     f"node features changed since training: the checkpoint used {digest}, the "
                     f"configured extractor now gives {extractors[digest].digest}"
                 )
-        key = (digest, split, kind, pcfg.max_instr_len)
+        key = (digest, split, kind, pcfg.max_instr_len, pcfg.edge_frame)
         if key not in datasets:
             datasets[key] = load_planner_data(
-                source, split, (kind,), extractors[digest], fcfg.cache_dir, pcfg.max_instr_len
+                source,
+                split,
+                (kind,),
+                extractors[digest],
+                fcfg.cache_dir,
+                pcfg.max_instr_len,
+                edge_frame=pcfg.edge_frame,
             )
         return datasets[key]
 

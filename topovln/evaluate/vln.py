@@ -371,17 +371,19 @@ class EnvNeeds:
     feature_digest: str | None
     feature_dir: str | None
     max_instr_len: int | None
+    edge_frame: str | None
 
     @classmethod
     def of(cls, agent: Agent) -> EnvNeeds:
         if agent.policy is not None:
-            return cls(agent.policy.pano_size, None, None, None)
+            return cls(agent.policy.pano_size, None, None, None, None)
         fcfg = agent.planner.feature_config
         return cls(
             agent.controller.pano_size,
             agent.planner.feature_digest,
             fcfg.cache_dir if fcfg is not None else None,
             agent.planner.max_instr_len,
+            agent.planner.edge_frame,
         )
 
     def filled(self, others: Sequence[EnvNeeds]) -> EnvNeeds:
@@ -419,6 +421,7 @@ def env_config(
         max_instr_len=needs.max_instr_len or 128,
         feature_digest=needs.feature_digest,
         feature_dir=needs.feature_dir or "cache/node_feat",
+        edge_frame=needs.edge_frame or "world",
     )
 
 

@@ -11,9 +11,10 @@ from topovln.maps.reachability import (
     reachability,
 )
 from topovln.maps.store import MapStore, node_feature_path
-from topovln.maps.topomap import MAP_KINDS, TopoMap
+from topovln.maps.topomap import EDGE_FRAMES, MAP_KINDS, TopoMap
 
 __all__ = [
+    "EDGE_FRAMES",
     "MAP_KINDS",
     "N_EDGE_CATEGORIES",
     "ExplorationConfig",

@@ -92,14 +92,15 @@ def pairwise_reachability(grid: NavGrid, points: np.ndarray, d_sp: float) -> np.
     return re
 
 
-def edge_category(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+def edge_category(src: np.ndarray, dst: np.ndarray, frame_yaw: float = 0.0) -> np.ndarray:
     """Category (0..23) of directed edges: direction bin * 3 + distance bin.
 
-    Direction bin ``b`` (0..7) is centred on world yaw ``b * 45`` degrees (global frame, ccw from
-    +x); distance bins are 0-2 m, 2-5 m and over 5 m.
+    Direction bin ``b`` (0..7) is centred on yaw ``frame_yaw + b * 45`` degrees (ccw from +x;
+    ``frame_yaw`` 0: the map's global frame, an agent's heading: its egocentric frame, bin 0
+    straight ahead and bin 2 to its left); distance bins are 0-2 m, 2-5 m and over 5 m.
     """
     d = np.asarray(dst, dtype=np.float64) - np.asarray(src, dtype=np.float64)
-    yaw = np.arctan2(d[..., 1], d[..., 0])
+    yaw = np.arctan2(d[..., 1], d[..., 0]) - frame_yaw
     direction = np.floor(yaw / (2 * np.pi / N_DIRECTIONS) + 0.5).astype(np.int64) % N_DIRECTIONS
     dist_bin = np.digitize(np.linalg.norm(d, axis=-1), DISTANCE_BINS)
     return direction * (len(DISTANCE_BINS) + 1) + dist_bin

@@ -38,6 +38,10 @@ from topovln.maps.reachability import edge_category
 
 FORMAT_VERSION = 1
 MAP_KINDS = ("ag", "predefined")
+# Frames a map's edge directions can be read in (`TopoMap.edge_categories`): "world", the map's
+# fixed global orientation (the stored ``edge_cat``, the paper's), or "start", the episode's
+# start heading (the agent knows its heading, so "turn left" meets the edges to its left).
+EDGE_FRAMES = ("world", "start")
 _ARRAYS = {
     "positions": (np.float64, 2),
     "rooms": (np.int64, 1),
@@ -144,6 +148,15 @@ class TopoMap:
         hops[hops < 0] = -1
         np.fill_diagonal(hops, np.arange(n))
         return hops
+
+    def edge_categories(self, frame_yaw: float = 0.0) -> np.ndarray:
+        """int64 [E]: the edges' categories with directions relative to yaw ``frame_yaw``
+        (radians ccw from +x; 0 gives ``edge_cat``)."""
+        if not len(self.edges):
+            return np.zeros(0, dtype=np.int64)
+        return edge_category(
+            self.positions[self.edges[:, 0]], self.positions[self.edges[:, 1]], frame_yaw
+        )
 
     def neighbours(self, node: int) -> np.ndarray:
         return self.edges[self.edges[:, 0] == node, 1]

@@ -142,6 +142,9 @@ class BuiltPlanner:
     feature_digest: str | None = None
     max_instr_len: int | None = None
     """Longest instruction the planner was built for (None: any)."""
+    edge_frame: str | None = None
+    """Frame of the edge categories the planner reads (``PlannerConfig.edge_frame``; None: it
+    reads none)."""
 
 
 @dataclass
@@ -291,6 +294,7 @@ def _checkpoint_planner(spec: PlannerSpec, context: AgentContext) -> BuiltPlanne
         feature_config=fcfg,
         feature_digest=meta["feature_digest"],
         max_instr_len=pcfg.max_instr_len,
+        edge_frame=pcfg.edge_frame,
     )
 
 

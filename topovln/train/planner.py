@@ -466,13 +466,22 @@ def matching_checkpoint(
     return state
 
 
-def baseline_checkpoint(path: str, feature_digest: str, vocab: Vocab) -> dict[str, Any]:
+def baseline_checkpoint(
+    path: str, feature_digest: str, vocab: Vocab, edge_frame: str
+) -> dict[str, Any]:
     """The GNN baseline checkpoint at `path` (what init_encoders loads), trained on node features
-    of `feature_digest` and tokens of `vocab`."""
+    of `feature_digest`, tokens of `vocab` and edge categories in `edge_frame`."""
     state = trained_on(path, feature_digest, vocab)
-    variant = checkpoint_planner_config(state).variant
-    if variant != "gnn":
-        raise ValueError(f"{path}: init_encoders needs a GNN baseline checkpoint, got {variant!r}")
+    baseline = checkpoint_planner_config(state)
+    if baseline.variant != "gnn":
+        raise ValueError(
+            f"{path}: init_encoders needs a GNN baseline checkpoint, got {baseline.variant!r}"
+        )
+    if baseline.edge_frame != edge_frame:
+        raise ValueError(
+            f"{path}: its GNN read edges in the {baseline.edge_frame!r} frame, this planner in "
+            f"the {edge_frame!r} frame (planner.edge_frame)"
+        )
     return state
 
 
@@ -522,10 +531,20 @@ def train_planner(
             houses,
             goal_nodes=near or recovery,
             next_hops=recovery,
+            edge_frame=pcfg.edge_frame,
         )
         val_houses = houses if config.val_split in ("train", "val_seen") else None
         val = load_planner_data(
-            source, config.val_split, kinds, extractor, cache, tokens, nodes, val_houses, near
+            source,
+            config.val_split,
+            kinds,
+            extractor,
+            cache,
+            tokens,
+            nodes,
+            val_houses,
+            near,
+            edge_frame=pcfg.edge_frame,
         )
         load_s = time.perf_counter() - load
 
@@ -538,7 +557,9 @@ def train_planner(
         )
     if config.init_encoders is not None and config.resume is None:  # resume has them
         model.load_encoders(
-            baseline_checkpoint(config.init_encoders, extractor.digest, vocab)["model"],
+            baseline_checkpoint(config.init_encoders, extractor.digest, vocab, pcfg.edge_frame)[
+                "model"
+            ],
             config.init_encoders,
         )
     if config.freeze_encoders:

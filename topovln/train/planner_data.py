@@ -25,7 +25,7 @@ from torch.nn.utils.rnn import pad_sequence
 from topovln import keys
 from topovln.data.episode import Episode
 from topovln.data.source import DatasetMaps
-from topovln.maps import TopoMap
+from topovln.maps import EDGE_FRAMES, TopoMap
 from topovln.modules.features import NodeFeatureExtractor, map_features
 from topovln.modules.planner import PLAN_START, PLAN_TARGET
 from topovln.world import NavGrid
@@ -131,7 +131,14 @@ class PlannerData:
         skipped: Mapping[str, int] | None = None,
         goal_nodes: bool = False,
         next_hops: bool = False,
+        edge_frame: str = "world",
     ) -> None:
+        if edge_frame not in EDGE_FRAMES:
+            raise ValueError(
+                f"PlannerData: edge_frame={edge_frame!r}: expected one of {EDGE_FRAMES}"
+            )
+        self.edge_frame = edge_frame
+        self._start_frame_cats: dict[tuple[tuple[str, str], float], torch.Tensor] = {}
         self.samples = list(samples)
         self.maps = dict(maps)
         self.grids = dict(grids)
@@ -168,6 +175,19 @@ class PlannerData:
     def topo(self, row: int) -> TopoMap:
         return self.maps[self.samples[row].map_key].topo
 
+    def edge_cat(self, row: int) -> torch.Tensor:
+        """int64 [E]: sample `row`'s map's edge categories in the data's ``edge_frame`` (with
+        "start", relative to the episode's start heading; memoised per map and heading)."""
+        sample = self.samples[row]
+        m = self.maps[sample.map_key]
+        if self.edge_frame == "world":
+            return m.edge_cat
+        key = (sample.map_key, sample.episode.start_heading)
+        if key not in self._start_frame_cats:
+            cats = m.topo.edge_categories(sample.episode.start_heading)
+            self._start_frame_cats[key] = torch.from_numpy(cats)
+        return self._start_frame_cats[key]
+
     def near_goal(self, row: int) -> torch.Tensor:
         """bool [N]: the nodes of sample `row`'s map whose grid distance to the goal
         (NavGrid.near_distances, up to 8 % longer than the geodesic) is below the episode's goal
@@ -180,10 +200,10 @@ class PlannerData:
         return near
 
     def collate(self, rows: Sequence[int]) -> TensorDict:
-        """Padded batch: MAP_* keys, INSTR_* keys, PLAN_TARGET (-1 padded), PLAN_START and
-        EPISODE_ID, batch size [len(rows)]; EXPERT_GOAL_NODES (False padded) and
-        EXPERT_NEXT_HOP (-1 padded) too where the data was loaded with ``goal_nodes`` and
-        ``next_hops``."""
+        """Padded batch: MAP_* keys (MAP_EDGE_CAT in the data's ``edge_frame``), INSTR_* keys,
+        PLAN_TARGET (-1 padded), PLAN_START and EPISODE_ID, batch size [len(rows)];
+        EXPERT_GOAL_NODES (False padded) and EXPERT_NEXT_HOP (-1 padded) too where the data was
+        loaded with ``goal_nodes`` and ``next_hops``."""
         samples = [self.samples[int(r)] for r in rows]
         if not samples:
             raise ValueError("PlannerData.collate: no rows")
@@ -212,7 +232,7 @@ class PlannerData:
                 keys.MAP_NODE_FEAT: pad([m.node_feat for m in maps], 0.0),
                 keys.MAP_NODE_MASK: pad([ones(m.topo.num_nodes) for m in maps], False),
                 keys.MAP_EDGE_INDEX: pad([m.edge_index for m in maps], 0),
-                keys.MAP_EDGE_CAT: pad([m.edge_cat for m in maps], 0),
+                keys.MAP_EDGE_CAT: pad([self.edge_cat(int(r)) for r in rows], 0),
                 keys.MAP_EDGE_MASK: pad([ones(len(m.edge_cat)) for m in maps], False),
                 keys.INSTR_TOKENS: pad(tokens, 0),
                 keys.INSTR_MASK: pad([ones(len(t)) for t in tokens], False),
@@ -329,11 +349,13 @@ def load_planner_data(
     scenes: Collection[str] | None = None,
     goal_nodes: bool = False,
     next_hops: bool = False,
+    edge_frame: str = "world",
 ) -> PlannerData:
     """The split's samples for `kinds` (only those in ``scenes`` where given), with cached node
     features from `extractor`; `goal_nodes` adds each sample's nodes near the goal
     (`PlannerData.near_goal`) to its batches, `next_hops` its map's shortest-path next hops
-    (`TopoMap.next_hops`)."""
+    (`TopoMap.next_hops`); `edge_frame` is the frame of their edge categories (the planner's
+    `PlannerConfig.edge_frame`)."""
     missing = sorted(set(kinds) - set(source.kinds))
     if missing:
         raise ValueError(
@@ -354,4 +376,4 @@ def load_planner_data(
         for kind in kinds:
             feat = dataset_map_features(source, scene, kind, extractor, cache_dir)
             maps[(scene, kind)] = MapTensors.of(topos[kind], feat)
-    return PlannerData(samples, maps, grids, skipped, goal_nodes, next_hops)
+    return PlannerData(samples, maps, grids, skipped, goal_nodes, next_hops, edge_frame)

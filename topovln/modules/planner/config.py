@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from topovln.maps.topomap import EDGE_FRAMES
 from topovln.presets import preset_with_overrides
 
 VARIANTS = ("cmtp", "cmtp_bce", "cmtp_r", "cmtp_ns", "gnn")
@@ -38,6 +39,13 @@ class PlannerConfig:
     max_instr_len: int = 512
     # Number of edge categories in ("map", "edge_cat") (8 directions x 3 distance bins).
     n_edge_cat: int = 24
+    # The frame of the edge directions in ("map", "edge_cat") that the planner reads (not in
+    # the paper; `TopoMap.edge_categories`): "world", the map's fixed global orientation (the
+    # paper's), or "start", the episode's start heading (the paper's agent knows its heading):
+    # 4 in 10 of the benchmark's instructions begin with a turn ("veer left", "turn around")
+    # relative to that heading, which world-frame edges cannot place. The data and the VLN env
+    # build the categories in the frame their planner's config names.
+    edge_frame: str = "world"
     # GNN: number of sequential graph-network blocks.
     gnn_blocks: int = 6
     # GNN: width of the hidden layers of every update MLP.
@@ -211,6 +219,10 @@ class PlannerConfig:
             raise ValueError(
                 f"PlannerConfig.recovery_actions={self.recovery_actions!r}: expected one of "
                 f"{RECOVERY_ACTIONS}"
+            )
+        if self.edge_frame not in EDGE_FRAMES:
+            raise ValueError(
+                f"PlannerConfig.edge_frame={self.edge_frame!r}: expected one of {EDGE_FRAMES}"
             )
         if self.goal_target not in GOAL_TARGETS:
             raise ValueError(
