@@ -158,3 +158,39 @@ def test_each_training_phase_runs_at_the_scheduled_learning_rate(tmp_path, sched
 def test_an_unknown_learning_rate_schedule_is_an_error():
     with pytest.raises(ValueError, match="lr_schedule='cosine': expected one of"):
         DaggerSchedule(lr_schedule="cosine")
+
+
+def test_a_learner_trains_on_an_earlier_runs_buffer_without_collecting(
+    tiny_dagger, tmp_path, stored_buffer
+):
+    source = replace(tiny_dagger, iterations=0)
+    train_controller(source, tmp_path / "source", seed=0)
+    _, samples = stored_buffer(tmp_path / "source", source)
+    wider = replace(source.controller, conv_channels=(16, 16, 16, 16), embed_dim=48)
+    cfg = replace(source, controller=wider, buffer_from=str(tmp_path / "source"))
+
+    result = train_controller(cfg, tmp_path / "wide", seed=0)
+    record = result.history[0]
+    assert record["samples"] == record["frames"] == 0 and record["collect_fps"] == 0.0
+    assert result.buffer_len == len(samples) and record["offered"] == source.offline_samples
+    assert record["buffer_share_it0"] == 1.0 and record["train_steps"] > 0
+    _, copied = stored_buffer(tmp_path / "wide", cfg)
+    for key in ("phi", "rho", ("o_curr", "rgb"), "o_prev_row", "o_k_row", "iteration"):
+        assert torch.equal(copied[key], samples[key]), key
+    config, _ = load_controller(result.model_path)
+    assert config.conv_channels == (16, 16, 16, 16)
+    _, untouched = stored_buffer(tmp_path / "source", source)
+    assert torch.equal(untouched["phi"], samples["phi"])
+
+    with pytest.raises(ValueError, match="buffer_from=.*iterations=0 \\(got 1\\)"):
+        replace(cfg, iterations=1)
+    with pytest.raises(FileNotFoundError, match="buffer_from: .*nowhere.*checkpoint.pt"):
+        train_controller(replace(cfg, buffer_from=str(tmp_path / "nowhere")), tmp_path / "a")
+    with pytest.raises(ValueError, match=r"holds 60 samples, more than buffer_size=32"):
+        train_controller(replace(cfg, buffer_size=32), tmp_path / "b")
+    sim = cfg.env.nav.sim
+    larger = replace(sim, pano=replace(sim.pano, height=32, width=96))
+    env = replace(cfg.env, nav=replace(cfg.env.nav, sim=larger))
+    controller = replace(wider, pano_height=32, pano_width=96)
+    with pytest.raises(ValueError, match=r"panoramas are 16 x 48, this controller reads 32 x 96"):
+        train_controller(replace(cfg, env=env, controller=controller), tmp_path / "c")

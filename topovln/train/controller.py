@@ -209,6 +209,17 @@ class ControllerTask(DaggerTask):
             "stored_bytes_per_sample": sample + table / max(len(buffer), 1),
         }
 
+    def check_samples(self, samples: TensorDictBase) -> None:
+        """The samples' panoramas must be the size this C_high reads."""
+        cfg = self.config.controller
+        size = tuple(samples["o_curr", "rgb"].shape[-3:-1])
+        if size != (cfg.pano_height, cfg.pano_width):
+            raise ValueError(
+                f"buffer_from={self.config.buffer_from}: its samples' panoramas are "
+                f"{size[0]} x {size[1]}, this controller reads {cfg.pano_height} x "
+                f"{cfg.pano_width} (controller.pano_height / pano_width)"
+            )
+
     def make_model(self) -> HighLevelController:
         return HighLevelController(self.config.controller)
 

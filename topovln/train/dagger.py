@@ -28,6 +28,9 @@ N-th sample of it (DistributedDataParallel; BatchNorm statistics synchronised ov
 so a step's gradient is that of the whole batch, as in one process. Augmentation draws differ per
 rank. The other ranks wait for rank 0 while it collects and evaluates.
 
+With ``buffer_from`` the offline stage collects nothing: the buffer of an earlier run is copied
+in and a fresh learner trains on it (one learner against another on the same samples).
+
 Resuming (same ``state_dir``) restarts at the iteration after the last checkpoint with the model,
 optimiser, RNG states and the buffer as they were then. The reservoir's draws are seeded per
 (run seed, iteration), so the resumed iteration writes the slots the killed one wrote, with the
@@ -44,6 +47,8 @@ from __future__ import annotations
 
 import copy
 import logging
+import os
+import shutil
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -106,6 +111,12 @@ class DaggerSchedule:
     device: str = "auto"
     """Where the learner trains: "auto" (CUDA when available), "cpu", "cuda", ... Collection and
     evaluation run a CPU copy, refreshed after each iteration's training."""
+    buffer_from: str | None = None
+    """Run directory of an earlier DAgger run of the same task: its buffer (every sample it
+    aggregated, as of its last finished iteration) is copied into this run, whose offline stage
+    then collects nothing and trains a fresh learner for ``offline_epochs`` on those samples.
+    Compares learners (a wider C_high, another loss) on data already paid for; the samples keep
+    their iteration numbers, so ``iterations`` must be 0. null: collect as usual."""
 
     def __post_init__(self) -> None:
         name = type(self).__name__
@@ -134,6 +145,12 @@ class DaggerSchedule:
         if self.batch_size > min(self.offline_samples, self.buffer_size):
             raise ValueError(
                 f"{name}.batch_size={self.batch_size} exceeds offline_samples or buffer_size"
+            )
+        if self.buffer_from is not None and (not self.buffer_from or self.iterations):
+            raise ValueError(
+                f"{name}.buffer_from={self.buffer_from!r}: expected a run directory, with "
+                f"iterations=0 (got {self.iterations}): the copied samples keep the source "
+                "run's iteration numbers, which new iterations would reuse"
             )
 
     def beta(self, iteration: int) -> float:
@@ -201,6 +218,10 @@ class DaggerTask(ABC):
         """What the buffer's samples take on disk (records of every iteration)."""
         return {"sample_bytes": int(buffer.storage[:1].bytes())}
 
+    def check_samples(self, samples: TensorDictBase) -> None:  # noqa: B027 (optional check)
+        """Raise a ValueError naming what does not fit where ``samples`` (from another run's
+        buffer, ``buffer_from``) cannot train this task's model."""
+
     def close(self) -> None:  # noqa: B027 (optional hook: most tasks hold nothing more)
         """Release what the task opened besides the collector (evaluation envs)."""
 
@@ -254,12 +275,15 @@ def run_dagger(
     optimiser = torch.optim.AdamW(
         learner.parameters(), lr=config.lr, weight_decay=config.weight_decay
     )
-    buffer = task.make_buffer(state_dir / BUFFER) if main else None
     history: list[dict[str, float]] = []
     start, frames_total, offered = 0, 0, 0
     model_path = state_dir / task.model_file
 
     state = load_checkpoint(state_dir)
+    seeded = config.buffer_from is not None  # trains on another run's samples, collects none
+    if seeded and main and state is None:
+        offered = copy_buffer(Path(config.buffer_from), state_dir, config.buffer_size)
+    buffer = task.make_buffer(state_dir / BUFFER) if main else None
     if state is not None:
         model.load_state_dict(state["model"])
         learner.load_state_dict(state["model"])
@@ -272,6 +296,10 @@ def run_dagger(
             torch.set_rng_state(rngs["torch_rng"])
         start, frames_total, history = state["iteration"], state["frames"], state["history"]
         offered = state.get("offered", state["buffer_len"])
+    if buffer is not None and state is None and seeded:
+        buffer.loads(state_dir / BUFFER)
+        task.check_samples(buffer.storage[:1])
+        log.info("%s: %d samples from %s", state_dir, len(buffer), config.buffer_from)
     if buffer is not None and state is not None:
         buffer.loads(state_dir / BUFFER)
         if len(buffer) != state["buffer_len"]:
@@ -290,7 +318,8 @@ def run_dagger(
     # Seeds of the envs and of the DAgger draws, per (run seed, first iteration, worker).
     seeds = np.random.SeedSequence([seed, start]).generate_state(task.workers() + 1)
     model.eval()  # batch norm and dropout off whenever the policy acts
-    collector = task.open_collection(model, [int(s) for s in seeds]) if main else None
+    collecting = main and not seeded
+    collector = task.open_collection(model, [int(s) for s in seeds]) if collecting else None
     net = distributed.data_parallel(loss_fn, device)
     try:
         batches = iter(collector) if collector is not None else None
@@ -301,10 +330,12 @@ def run_dagger(
                 distributed.gather(_rng_states(generator))
                 continue
             record: dict[str, float] = {"iteration": iteration, "beta": config.beta(iteration)}
-            task.start_iteration(iteration, config.beta(iteration))
+            if collecting:
+                task.start_iteration(iteration, config.beta(iteration))
 
             # Collect exactly `target` labelled samples with the current policy.
-            target, added, frames, fresh = config.samples(iteration), 0, 0, []
+            target = config.samples(iteration) if collecting else 0
+            added, frames, fresh = 0, 0, []
             reservoir = np.random.default_rng([seed, iteration, RESERVOIR_STREAM])
             t0 = time.perf_counter()
             while added < target:
@@ -327,7 +358,7 @@ def run_dagger(
                 buffer_len=len(buffer),
                 **task.storage_metrics(buffer),
                 collect_s=collect_s,
-                collect_fps=frames / collect_s,
+                collect_fps=frames / collect_s if frames else 0.0,
                 **buffer_shares(buffer, iteration),
             )
             if fresh:
@@ -375,6 +406,32 @@ def run_dagger(
         task.close()
     history, buffer_len = distributed.broadcast((history, len(buffer) if main else 0))
     return TrainResult(history, model_path, buffer_len)
+
+
+def copy_buffer(source: Path, state_dir: Path, max_size: int) -> int:
+    """Copy the buffer of the DAgger run in ``source`` into ``state_dir`` (whole, then renamed
+    into place: a copy killed half-way leaves nothing; one already there is kept); returns how
+    many samples the source had been offered (the reservoir's count)."""
+    state = load_checkpoint(source)
+    if state is None or not (source / BUFFER).is_dir():
+        raise FileNotFoundError(
+            f"buffer_from: {source / CHECKPOINT} or {source / BUFFER} does not exist (expected "
+            "the directory of a DAgger run with a finished iteration)"
+        )
+    if state["buffer_len"] > max_size:
+        raise ValueError(
+            f"buffer_from: {source} holds {state['buffer_len']} samples, more than "
+            f"buffer_size={max_size}"
+        )
+    target = state_dir / BUFFER
+    if not target.exists():
+        tmp = state_dir / f".{BUFFER}.{os.getpid()}"
+        try:
+            shutil.copytree(source / BUFFER, tmp)
+            os.replace(tmp, target)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return int(state.get("offered", state["buffer_len"]))
 
 
 def _rng_states(generator: torch.Generator | None) -> dict[str, torch.Tensor | None]:
