@@ -296,22 +296,22 @@ def run_dagger(
             torch.set_rng_state(rngs["torch_rng"])
         start, frames_total, history = state["iteration"], state["frames"], state["history"]
         offered = state.get("offered", state["buffer_len"])
-    if buffer is not None and state is None and seeded:
+    if buffer is not None and (state is not None or seeded):
         buffer.loads(state_dir / BUFFER)
-        task.check_samples(buffer.storage[:1])
-        log.info("%s: %d samples from %s", state_dir, len(buffer), config.buffer_from)
-    if buffer is not None and state is not None:
-        buffer.loads(state_dir / BUFFER)
-        if len(buffer) != state["buffer_len"]:
-            # Killed between the buffer's metadata and the checkpoint: the samples are valid
-            # labelled data, so they are kept (this iteration aggregates its samples again).
-            log.warning(
-                "%s: the buffer holds %d samples, the checkpoint %d; keeping them all",
-                state_dir,
-                len(buffer),
-                state["buffer_len"],
-            )
-        log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
+        if state is None:  # a fresh run on the samples copied from buffer_from
+            task.check_samples(buffer.storage[:1])
+            log.info("%s: %d samples from %s", state_dir, len(buffer), config.buffer_from)
+        else:
+            if len(buffer) != state["buffer_len"]:
+                # Killed between the buffer's metadata and the checkpoint: the samples are
+                # valid labelled data, so they are kept (this iteration aggregates again).
+                log.warning(
+                    "%s: the buffer holds %d samples, the checkpoint %d; keeping them all",
+                    state_dir,
+                    len(buffer),
+                    state["buffer_len"],
+                )
+            log.info("resuming %s at iteration %d (%d samples)", state_dir, start, len(buffer))
     if start > config.iterations:
         return TrainResult(history, model_path, len(buffer) if buffer is not None else 0)
 
