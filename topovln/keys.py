@@ -48,9 +48,10 @@ CTRL_PHI_BIASED = ("ctrl", "phi_biased")  # float32 [24], after the stubbornness
 CTRL_RHO = ("ctrl", "rho")  # float32 [1], C_high's distance to the subgoal (m)
 CTRL_PHI_PREV = ("ctrl", "phi_prev")  # int64 [1], argmax of the last biased phi (-1 at reset)
 CTRL_BUMPS = ("ctrl", "bumps")  # int64 [24], forward steps each sector stays blocked (0 at reset)
+CTRL_WALKED = ("ctrl", "walked")  # int64 [1], 1 where the last action was FORWARD (0 at reset)
 # The controller state a task env carries from a step's input to its output: key -> (per-env
 # shape, value at reset), all int64. ("plan", "k") is the plan's and each env declares it itself.
-CONTROLLER_STATE = {CTRL_PHI_PREV: ((1,), -1), CTRL_BUMPS: ((24,), 0)}
+CONTROLLER_STATE = {CTRL_PHI_PREV: ((1,), -1), CTRL_BUMPS: ((24,), 0), CTRL_WALKED: ((1,), 0)}
 
 # --- end-to-end agents' recurrent state (carried by the env: TensorDictPrimer) ----------------
 E2E_STATE = ("e2e", "state")  # float32 [S, hidden], GRU states (zeros at reset)

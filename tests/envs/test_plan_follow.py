@@ -110,6 +110,7 @@ def test_map_plans_follow_graph_paths(env, plan_config, task):
         assert abs(steps - round(steps)) < 1e-5
         assert td[keys.PLAN_K].item() == 1 and td[keys.CTRL_PHI_PREV].item() == -1
         assert td[keys.CTRL_BUMPS].shape == (24,) and not td[keys.CTRL_BUMPS].any()
+        assert td[keys.CTRL_WALKED].shape == (1,) and td[keys.CTRL_WALKED].item() == 0
 
 
 def test_point_goals_are_within_five_metres(env, plan_config):

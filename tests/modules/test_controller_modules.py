@@ -11,6 +11,7 @@ import torch
 from topovln.modules.controller import (
     ClearanceController,
     ClearanceMemoryController,
+    ClearanceMovedMemoryController,
     ControllerConfig,
     ControllerLoss,
     FacingController,
@@ -497,19 +498,65 @@ def test_clearance_memory_walks_round_what_it_bumped_into_then_heads_back():
     bumps = torch.zeros(1, 24, dtype=torch.int64)
     no_bump, bump = torch.tensor([[False]]), torch.tensor([[True]])
     # No collision remembered: the clearance rule, and nothing to remember.
-    action, out = c_low(phi, heading_of(0), floor, no_bump, bumps)
+    action, out, walked = c_low(phi, heading_of(0), floor, no_bump, bumps, torch.tensor([[0]]))
     assert action.item() == ClearanceController()(phi, heading_of(0), floor).item()
-    assert action.item() == Action.FORWARD and not out.any()
+    assert action.item() == Action.FORWARD and not out.any() and walked.item() == 1
     # That FORWARD collided: sector 0 is blocked, the agent turns to the free neighbour with the
     # larger phi' (turning does not count the memory down).
-    action, bumps = c_low(phi, heading_of(0), floor, bump, bumps)
-    assert action.item() == Action.TURN_LEFT
+    action, bumps, walked = c_low(phi, heading_of(0), floor, bump, bumps, walked)
+    assert action.item() == Action.TURN_LEFT and walked.item() == 0
     assert bumps[0].nonzero().flatten().tolist() == [0] and bumps[0, 0].item() == 5
     actions = []
     for _ in range(6):
-        action, bumps = c_low(phi, heading_of(1), floor, no_bump, bumps)
+        action, bumps, walked = c_low(phi, heading_of(1), floor, no_bump, bumps, walked)
         actions.append(action.item())
     # Five FORWARD steps along sector 1, then sector 0 is free again and it turns back.
     assert actions == [Action.FORWARD] * 5 + [Action.TURN_RIGHT] and not bumps.any()
     with pytest.raises(ValueError, match=r"expected bumps \(1, 24\)"):
-        c_low(phi, heading_of(0), floor, no_bump, bumps[:, :12])
+        c_low(phi, heading_of(0), floor, no_bump, bumps[:, :12], walked)
+
+
+def moves_past_a_low_obstacle(c_low: ClearanceMemoryController, steps: int = 80) -> int:
+    """FORWARDs that moved in ``steps`` steps where C_high points at sector 0 and something the
+    depth does not show blocks sectors 22-3, one more than the memory's 5; heading sector 0."""
+    phi = torch.softmax(logits_with_peaks({0: 3.0}), -1)
+    floor = room_depth(None)
+    obstacle = {22, 23, 0, 1, 2, 3}
+    bumps = torch.zeros(1, 24, dtype=torch.int64)
+    heading, walked, collision, moved = 0, torch.tensor([[0]]), False, 0
+    turn = {Action.TURN_LEFT: 1, Action.TURN_RIGHT: -1}
+    for _ in range(steps):
+        action, bumps, walked = c_low(
+            phi, heading_of(heading), floor, torch.tensor([[collision]]), bumps, walked
+        )
+        collision = action.item() == Action.FORWARD and heading in obstacle
+        moved += action.item() == Action.FORWARD and not collision
+        heading = (heading + turn.get(action.item(), 0)) % 24
+    return moved
+
+
+def test_a_memory_of_moved_steps_walks_clear_of_an_obstacle_wider_than_it():
+    # Counting every FORWARD, the sectors bumped first free up while the agent bumps into the
+    # last ones: it stays pressed against the obstacle, never moving.
+    assert moves_past_a_low_obstacle(ClearanceMemoryController(memory=5)) == 0
+    # Counting the FORWARDs that moved, all six stay blocked until it has walked five steps
+    # along sector 21, the nearest free one (twice in 80 steps: this obstacle never ends).
+    assert moves_past_a_low_obstacle(ClearanceMovedMemoryController(memory=5)) == 10
+    assert (
+        build_low_level(
+            ControllerConfig.preset("cpu", low_level="clearance_memory_moved", bump_memory=3)
+        ).memory
+        == 3
+    )
+
+
+def test_a_memory_of_moved_steps_forgets_its_bumps_where_nothing_is_left_free():
+    c_low = ClearanceMovedMemoryController(memory=5)
+    phi = torch.softmax(logits_with_peaks({0: 3.0}), -1)
+    bumps = torch.full((1, 24), 5, dtype=torch.int64)
+    bumps[0, 0] = 0  # only sector 0 is free of bumps, and it collided now
+    action, bumps, walked = c_low(
+        phi, heading_of(0), room_depth(None), torch.tensor([[True]]), bumps, torch.tensor([[1]])
+    )
+    # Nothing counts down a collided FORWARD: with every sector blocked the bumps are forgotten.
+    assert not bumps.any() and action.item() == Action.FORWARD and walked.item() == 1

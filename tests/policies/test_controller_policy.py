@@ -30,6 +30,7 @@ from topovln.keys import (
     CTRL_PHI_LOGITS,
     CTRL_PHI_PREV,
     CTRL_RHO,
+    CTRL_WALKED,
     EXPERT_ACTION,
     OBS_DEPTH,
     OBS_HEADING,
@@ -281,6 +282,7 @@ def test_env_with_the_policys_primer_carries_k_and_phi_prev():
     assert reset[PLAN_K].squeeze(-1).tolist() == [1, 1]
     assert reset[CTRL_PHI_PREV].squeeze(-1).tolist() == [-1, -1]
     assert reset[CTRL_BUMPS].shape == (2, 24) and not reset[CTRL_BUMPS].any()
+    assert not reset[CTRL_WALKED].any()
     with torch.no_grad():
         traj = env.rollout(3, policy, auto_reset=False, tensordict=reset)
     assert traj[PLAN_K].squeeze(-1).tolist() == [[2, 2, 2], [1, 1, 1]]
@@ -381,14 +383,16 @@ def test_clearance_c_low_reads_the_depth_and_steers_round_what_it_sees():
 
 def test_clearance_memory_c_low_remembers_a_collision_in_the_carried_bumps():
     policy = build_controller_policy(replace(CFG, low_level="clearance_memory"), stub(2))
-    assert [COLLISION, CTRL_BUMPS] == policy.module[2].in_keys[-2:]
-    assert policy.module[2].out_keys == [ACTION, CTRL_BUMPS]
+    assert [COLLISION, CTRL_BUMPS, CTRL_WALKED] == policy.module[2].in_keys[-3:]
+    assert policy.module[2].out_keys == [ACTION, CTRL_BUMPS, CTRL_WALKED]
     td = step_td(k=[1, 1], length=[3, 3])
     td[OBS_DEPTH] = torch.full_like(td[OBS_DEPTH], 10.0)  # nothing in view
     td[COLLISION] = torch.tensor([[True], [False]])  # env 0's last FORWARD (along 0) collided
     td[CTRL_BUMPS] = torch.zeros(2, 24, dtype=torch.int64)
+    td[CTRL_WALKED] = torch.tensor([[1], [1]])
     out = run(policy, td)
     assert out[ACTION].tolist() == [Action.TURN_LEFT, Action.FORWARD]
+    assert out[CTRL_WALKED].squeeze(-1).tolist() == [0, 1]
     assert out[CTRL_BUMPS][0].nonzero().flatten().tolist() == [0] and not out[CTRL_BUMPS][1].any()
     assert out[CTRL_BUMPS][0, 0].item() == CFG.bump_memory
 

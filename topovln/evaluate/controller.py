@@ -118,9 +118,9 @@ class ControllerEvalConfig:
     mirror_ensemble: bool | None = None
     """Override of whether that ensemble also reads the mirrored inputs; null keeps it."""
     low_level: str | None = None
-    """Override of the controller's C_low ("facing", the paper's, "clearance" or
-    "clearance_memory"; `LOW_LEVEL_CONTROLLERS`); null keeps it. The clearance C_lows' camera
-    and body geometry are this env's."""
+    """Override of the controller's C_low ("facing", the paper's, "clearance",
+    "clearance_memory" or "clearance_memory_moved"; `LOW_LEVEL_CONTROLLERS`); null keeps it.
+    The clearance C_lows' camera and body geometry are this env's."""
     oracle: str = "none"
     """Diagnostics: "localisation" replaces C_high's localisation by the privileged one (k = the
     first plan node not reached yet), so failures come from the waypoint directions alone;

@@ -9,12 +9,14 @@ One call is one env step for every env of the batch ([B] or [B, T] leading dims)
    ``config.max_advances`` times. k == length means the plan is finished.
 2. ``StubbornnessBias`` with ``("ctrl", "phi_prev")``.
 3. C_low -> ``"action"`` (also reading and writing the keys its ``reads`` / ``writes`` name: the
-   clearance C_low reads the depth, the remembering one its ``("ctrl", "bumps")`` too).
+   clearance C_low reads the depth, the remembering one its ``("ctrl", "bumps")`` and
+   ``("ctrl", "walked")`` too).
 4. ``PlanFinisher``: STOP where the plan is finished; writes the new ``("ctrl", "phi_prev")``.
 
 State: the policy reads ``("plan", "k")`` (current subgoal index into the plan, 1 at reset) and
 `keys.CONTROLLER_STATE`: ``("ctrl", "phi_prev")`` (argmax of the last biased phi, -1 at reset)
-and ``("ctrl", "bumps")`` (C_low's memory of collisions, 0 at reset), and writes the new values
+and ``("ctrl", "bumps")`` / ``("ctrl", "walked")`` (C_low's memory of collisions and whether its
+last action was FORWARD, 0 at reset), and writes the new values
 back to the same keys. Carrying them to the next step is the env's part: it declares them
 (int64) in its observation spec and state spec, sets them at reset, and copies them from the
 input tensordict into its ``"next"`` output. An env that does not can be wrapped in

@@ -84,9 +84,10 @@ class ControllerSpec:
     sigma2: float | None = 3.0
     """Stubbornness bias variance; null is unbiased (learned controller)."""
     low_level: str | None = None
-    """C_low of the learned controller ("facing", the paper's, "clearance" or
-    "clearance_memory"; `LOW_LEVEL_CONTROLLERS`); null keeps the checkpoint's. The VLN env's
-    camera rig and body radius are the sim's defaults, which are ControllerConfig's."""
+    """C_low of the learned controller ("facing", the paper's, "clearance",
+    "clearance_memory" or "clearance_memory_moved"; `LOW_LEVEL_CONTROLLERS`); null keeps the
+    checkpoint's. The VLN env's camera rig and body radius are the sim's defaults, which are
+    ControllerConfig's."""
     rotation_ensemble: int | None = None
     """Average the learned C_high over this many evenly spaced whole-sector rotations of its
     inputs (a divisor of 24; 1 = off, the paper's; `RotationEnsemble`); null keeps the

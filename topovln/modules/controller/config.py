@@ -69,8 +69,9 @@ class ControllerConfig:
     # Subgoals consumed at most per env step (each one re-evaluates C_high in the same step).
     max_advances: int = 2
     # Registry name of the low-level controller C_low: "facing" (the paper's), "clearance"
-    # (the same rule over the sectors the depth panorama shows free) or "clearance_memory"
-    # (clearance that also keeps off the sectors it bumped into lately); low_level.py.
+    # (the same rule over the sectors the depth panorama shows free), "clearance_memory"
+    # (clearance that also keeps off the sectors it bumped into lately) or
+    # "clearance_memory_moved" (whose memory counts only the FORWARDs that moved); low_level.py.
     low_level: str = "facing"
     # Clearance C_low only: metres of straight path that must be free before a FORWARD (a 0.25 m
     # step plus a margin for the navigation grid's 5 cm cells).
@@ -81,7 +82,7 @@ class ControllerConfig:
     camera_height: float = 1.25
     # Clearance C_low only: elevation span of the panorama rows, degrees (sim.PanoramaConfig's).
     vertical_fov_deg: float = 90.0
-    # Clearance-memory C_low only: FORWARD steps a sector stays blocked after a FORWARD in it
+    # Clearance-memory C_lows only: FORWARD steps a sector stays blocked after a FORWARD in it
     # collided. What is lower than the camera hides below the panorama within camera_height /
     # tan(vfov / 2) = 1.25 m of the default rig: 5 steps of 0.25 m.
     bump_memory: int = 5

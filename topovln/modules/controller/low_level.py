@@ -22,7 +22,7 @@ import torch
 from tensordict.utils import NestedKey
 from torch import nn
 
-from topovln.keys import COLLISION, CTRL_BUMPS, OBS_DEPTH
+from topovln.keys import COLLISION, CTRL_BUMPS, CTRL_WALKED, OBS_DEPTH
 from topovln.modules.controller.sectors import sector_distance, sector_offset, yaw_to_sector
 from topovln.sim.kinematics import Action
 from topovln.world.geometry import N_SECTORS, SECTOR_RAD, column_yaw, row_elevation
@@ -202,23 +202,31 @@ class ClearanceMemoryController(ClearanceController):
     1.25 m, so the clearance rule walks into it again and again while C_high points past it
     (Table 2's stuck episodes: 139-261 collisions in 300 steps). Here a FORWARD that collided
     (the observation's ``collision``) blocks the heading's sector for the next ``memory``
-    FORWARD steps (``("ctrl", "bumps")``, a countdown per sector carried by the env), on top of
+    FORWARD steps (``("ctrl", "bumps")``, a countdown per sector carried by the env, counted
+    down a step later, when ``("ctrl", "walked")`` says the last action was FORWARD), on top of
     what the depth shows; the clearance rule then walks round. Turning does not count down: the
     obstacle is still there until the agent has moved.
 
+    Every FORWARD counts down here, one that collided as well: against an obstacle wider than
+    ``memory`` sectors the agent bumps into one sector after another while the first ones free
+    up again, and stays pressed there (Table 2's point goals: 64-87 collisions in 300 steps).
+    `ClearanceMovedMemoryController` counts only the FORWARDs that moved.
+
     Example:
         >>> c_low = ClearanceMemoryController(memory=5)
-        >>> action, bumps = c_low(phi_biased, heading, depth, collision, bumps)
+        >>> action, bumps, walked = c_low(phi_biased, heading, depth, collision, bumps, walked)
     """
 
-    reads = (OBS_DEPTH, COLLISION, CTRL_BUMPS)
-    writes = (CTRL_BUMPS,)
+    reads = (OBS_DEPTH, COLLISION, CTRL_BUMPS, CTRL_WALKED)
+    writes = (CTRL_BUMPS, CTRL_WALKED)
+    # Whether a FORWARD that collided counts the memory down.
+    collided_counts: ClassVar[bool] = True
 
     def __init__(self, memory: int = 5, **geometry: float):
         """``geometry``: `ClearanceController`'s arguments."""
         super().__init__(**geometry)
         if not memory >= 1:
-            raise ValueError(f"ClearanceMemoryController: memory={memory!r} must be >= 1")
+            raise ValueError(f"{type(self).__name__}: memory={memory!r} must be >= 1")
         self.memory = memory
 
     @classmethod
@@ -232,28 +240,55 @@ class ClearanceMemoryController(ClearanceController):
         depth: torch.Tensor,
         collision: torch.Tensor,
         bumps: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+        walked: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         _check_inputs(type(self).__name__, phi_biased, heading)
-        if bumps.shape != phi_biased.shape or collision.shape != heading.shape:
+        if (
+            bumps.shape != phi_biased.shape
+            or collision.shape != heading.shape
+            or walked.shape != heading.shape
+        ):
             raise ValueError(
-                f"ClearanceMemoryController: expected bumps {tuple(phi_biased.shape)} and "
-                f"collision {tuple(heading.shape)}, got {tuple(bumps.shape)} and "
-                f"{tuple(collision.shape)}"
+                f"{type(self).__name__}: expected bumps {tuple(phi_biased.shape)}, collision "
+                f"and walked {tuple(heading.shape)}, got {tuple(bumps.shape)}, "
+                f"{tuple(collision.shape)} and {tuple(walked.shape)}"
             )
+        collision = collision.bool().to(bumps.device)
+        counted = walked.bool() if self.collided_counts else walked.bool() & ~collision
+        bumps = torch.where(counted, (bumps - 1).clamp(min=0), bumps)
         sectors = torch.arange(N_SECTORS, device=bumps.device)
         facing = sectors == yaw_to_sector(heading).to(bumps.device)  # [..., 24]
-        bumps = torch.where(collision.bool() & facing, self.memory, bumps)
-        action = self.steer(
-            phi_biased, heading, self._blocked_like(depth, phi_biased) | (bumps > 0)
-        )
-        walked = (action == Action.FORWARD).unsqueeze(-1)
-        return action, torch.where(walked, (bumps - 1).clamp(min=0), bumps)
+        bumps = torch.where(collision & facing, self.memory, bumps)
+        blocked = self._blocked_like(depth, phi_biased)
+        if not self.collided_counts:
+            # Nowhere left to go: forget the bumps rather than press on where none counts down.
+            bumps = torch.where((blocked | (bumps > 0)).all(-1, keepdim=True), 0, bumps)
+        action = self.steer(phi_biased, heading, blocked | (bumps > 0))
+        return action, bumps, (action == Action.FORWARD).unsqueeze(-1).long()
+
+
+class ClearanceMovedMemoryController(ClearanceMemoryController):
+    """`ClearanceMemoryController` whose memory counts down only the FORWARDs that moved.
+
+    A FORWARD that collided (sliding along the obstacle included) leaves every countdown as it
+    was, so the sectors it bumped into stay blocked until the agent has walked ``memory`` steps
+    clear of them: pressed against something wider than ``memory`` sectors it turns further
+    round it, not back into it. Where the depth and the bumps leave no sector free it forgets
+    the bumps (the depth alone then steers), as nothing would count them down.
+
+    Example:
+        >>> c_low = ClearanceMovedMemoryController(memory=5)
+        >>> action, bumps, walked = c_low(phi_biased, heading, depth, collision, bumps, walked)
+    """
+
+    collided_counts = False
 
 
 LOW_LEVEL_CONTROLLERS: dict[str, type[LowLevelController]] = {
     "facing": FacingController,
     "clearance": ClearanceController,
     "clearance_memory": ClearanceMemoryController,
+    "clearance_memory_moved": ClearanceMovedMemoryController,
 }
 
 
