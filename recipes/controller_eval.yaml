@@ -6,6 +6,7 @@
 # (and mirror_ensemble=true: each rotation also read mirrored);
 # low_level=clearance (C_low keeps off what the depth shows in the way; the paper's: facing),
 # low_level=clearance_memory (and off where it bumped lately: what lies below the view);
+# low_level=clearance_memory_moved (that memory counted down only by FORWARDs that moved);
 # sector_samples=3000 (C_high alone on fresh expert samples, seen against unseen houses;
 # episodes=0 skips the tasks).
 job: controller_eval

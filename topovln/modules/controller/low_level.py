@@ -276,6 +276,10 @@ class ClearanceMovedMemoryController(ClearanceMemoryController):
     round it, not back into it. Where the depth and the bumps leave no sector free it forgets
     the bumps (the depth alone then steers), as nothing would count them down.
 
+    Measured on 300 unseen Table 2 tasks (README, "A memory that counts only the steps that
+    moved"): about half `ClearanceMemoryController`'s collisions and no failure left pressed
+    against an obstacle, at the same success: those failures were C_high's wrong directions.
+
     Example:
         >>> c_low = ClearanceMovedMemoryController(memory=5)
         >>> action, bumps, walked = c_low(phi_biased, heading, depth, collision, bumps, walked)
