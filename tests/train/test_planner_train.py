@@ -529,3 +529,62 @@ def test_the_node_encoder_can_pretrain_on_houses_of_its_own(dataset, train_confi
         check_pretrained_for(
             features.encoder_path, replace(features, encoder_houses=3), pretrained_on(source)
         )
+
+
+@pytest.mark.parametrize(("variant", "dropout"), [("cmtp", 0.0), ("gnn", 0.1)])
+def test_a_checkpoint_inside_an_epoch_resumes_exactly(
+    dataset, train_config, tmp_path, variant, dropout
+):
+    # cmtp draws its plan steps from the numpy RNG every step; the GNN's dropout the torch one
+    cfg = train_config(
+        dataset,
+        planner=tiny_planner(variant=variant, dropout=dropout),
+        batch_size=4,
+        checkpoint_every=2,
+    )
+    source = open_dataset(cfg.dataset, cfg.maps_cache)
+    steps = []
+    torch.manual_seed(0)
+    summary = train_planner(
+        cfg,
+        source,
+        tmp_path / "full",
+        seed=0,
+        log=lambda m, s: steps.append(s) if "train/loss" in m else None,
+    )
+    per_epoch = len(steps) // cfg.epochs
+    assert per_epoch >= 4
+
+    class Crash(Exception):
+        pass
+
+    def crash(metrics, step):
+        if "train/loss" in metrics and step == per_epoch + 3:  # after epoch 1's step-2 checkpoint
+            raise Crash
+
+    torch.manual_seed(0)
+    with pytest.raises(Crash):
+        train_planner(cfg, source, tmp_path / "part", seed=0, log=crash)
+    partial = read_planner_checkpoint(tmp_path / "part/checkpoints/last.pt")
+    assert partial["epoch"] == 1 and partial["in_epoch"]["step"] == 2
+    assert len(partial["history"]) == 1  # epoch 0's validation, none of epoch 1's yet
+    resumed_steps = []
+    torch.manual_seed(123)
+    resumed = train_planner(
+        replace(cfg, resume=str(tmp_path / "part/checkpoints/last.pt")),
+        source,
+        tmp_path / "resumed",
+        seed=0,
+        log=lambda m, s: resumed_steps.append(s) if "train/loss" in m else None,
+    )
+    assert resumed_steps[0] == per_epoch + 3  # on from the checkpoint's step
+    assert resumed["weights_digest"] == summary["weights_digest"]
+    assert resumed["final_train_loss"] == summary["final_train_loss"]
+    assert resumed["final_val_loss"] == summary["final_val_loss"]
+    with pytest.raises(ValueError, match="stopped at step 2 of an epoch of .* batches"):
+        train_planner(
+            replace(cfg, batch_size=8, resume=str(tmp_path / "part/checkpoints/last.pt")),
+            source,
+            tmp_path / "other",
+            seed=0,
+        )

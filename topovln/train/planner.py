@@ -11,10 +11,11 @@ same `batch_size`; rank 0 validates, broadcasts the metrics and writes the check
 Then validation on `val_split`: teacher-forced loss and accuracy, and the plans' SR / OS / NE
 (greedy decoding, plan executed by teleporting to its nodes; success = geodesic distance from
 the last node to the goal < the episode's radius).
-`out_dir/checkpoints/last.pt` is rewritten atomically after every epoch and `best.pt` whenever the
-validation SR (OS for cmtp_ns, which never stops) improves; `resume` continues from such a file
-with the model, optimiser, scheduler, epoch and both RNG states restored, so a resumed run ends
-with the same weights as an uninterrupted one.
+`out_dir/checkpoints/last.pt` is rewritten atomically after every epoch (and every
+`checkpoint_every` steps inside one) and `best.pt` whenever the validation SR (OS for cmtp_ns,
+which never stops) improves; `resume` continues from such a file with the model, optimiser,
+scheduler, epoch (and step in it) and both RNG states restored, so a resumed run ends with the
+same weights as an uninterrupted one.
 
 Example:
     >>> cfg = PlannerTrainConfig.preset("cpu")
@@ -142,6 +143,10 @@ class PlannerTrainConfig:
     export: str | None = None
     # Checkpoint file (a run's checkpoints/last.pt) to resume from; None starts afresh.
     resume: str | None = None
+    # Also rewrite checkpoints/last.pt every this many optimiser steps inside an epoch (0: only
+    # after each epoch), so that a long epoch (the paper preset's, a large benchmark's) resumes
+    # at its last such step instead of its start, with the same weights at the end.
+    checkpoint_every: int = 0
     # Planner checkpoint (a run's checkpoints/*.pt or an exported model) whose weights start
     # this training: a fine-tune, say on one map kind, with a fresh optimiser, schedule and
     # epochs. Its planner config and node features must be this recipe's. None: random weights.
@@ -175,7 +180,7 @@ class PlannerTrainConfig:
         for name in ("epochs", "batch_size"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise bad(name, "an integer >= 1")
-        for name in ("prefixes_per_path", "bucket_pool", "train_houses"):
+        for name in ("prefixes_per_path", "bucket_pool", "train_houses", "checkpoint_every"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
                 raise bad(name, "an integer >= 0")
         check_device(self)
@@ -576,6 +581,7 @@ def train_planner(
         torch.manual_seed(distributed.rank_seed(seed))  # dropout differs between ranks
     history: list[dict[str, float]] = []
     first_epoch = 0
+    in_epoch: dict[str, Any] | None = None  # where a checkpoint written inside an epoch stopped
     if config.resume is not None:
         state = matching_checkpoint(config.resume, pcfg, extractor.digest, vocab)
         model.load_state_dict(state["model"])
@@ -586,7 +592,9 @@ def train_planner(
         if torch_rng is not None:  # None: a rank the checkpoint did not run, starting afresh
             torch.set_rng_state(torch_rng)
         history = list(state["history"])
-        first_epoch = state["epoch"] + 1
+        if "in_epoch" in state:  # with the RNG state it stopped at
+            in_epoch = {**state["in_epoch"], "numpy_rng": state["numpy_rng"]}
+        first_epoch = state["epoch"] + (in_epoch is None)  # an unfinished epoch goes on
         if first_epoch >= config.epochs:
             raise ValueError(
                 f"{config.resume}: the checkpoint already finished epoch {state['epoch']} of "
@@ -599,16 +607,53 @@ def train_planner(
     if previous_best is not None and previous_best.is_file() and distributed.is_main():
         with atomic_path(ckpt_dir / "best.pt") as tmp:  # the best epoch may predate the resume
             shutil.copyfile(previous_best, tmp)
-    step = first_epoch * steps_per_epoch
+    step = first_epoch * steps_per_epoch + (in_epoch["step"] if in_epoch else 0)
     train_time = 0.0
     net = distributed.data_parallel(TeacherForced(model), device)
     prefixes = config.prefixes_per_path
+
+    def training_state(epoch: int, **extra: Any) -> dict[str, Any]:
+        """What last.pt holds to resume from here (every rank's torch RNG with several)."""
+        state = planner_state(
+            model,
+            config.features,
+            extractor.digest,
+            config.map_kind,
+            vocab,
+            dataset=str(config.dataset),
+            epoch=epoch,
+            optimizer=opt.state_dict(),
+            scheduler=sched.state_dict(),
+            numpy_rng=rng.bit_generator.state,
+            torch_rng=torch.get_rng_state(),
+            history=history,
+            **extra,
+        )
+        torch_rngs = distributed.gather(torch.get_rng_state())
+        if world > 1:
+            state["torch_rng_ranks"] = torch_rngs
+        return state
+
     for epoch in range(first_epoch, config.epochs):
         net.train()
         t0 = time.perf_counter()
-        loss_sum = acc_sum = 0.0
-        steps_trained = recovered = 0
-        for rows in train.batch_rows(config.batch_size, rng, config.bucket_pool, min_last):
+        if in_epoch is not None:  # the epoch's batches are drawn again from its starting state
+            rng.bit_generator.state = in_epoch["epoch_rng"]
+        epoch_rng = rng.bit_generator.state
+        batches = train.batch_rows(config.batch_size, rng, config.bucket_pool, min_last)
+        done, loss_sum, acc_sum, steps_trained, recovered, t_before = 0, 0.0, 0.0, 0, 0, 0.0
+        if in_epoch is not None:  # then the RNG goes on from where the checkpoint stopped
+            if in_epoch["batches"] != len(batches):
+                raise ValueError(
+                    f"{config.resume}: stopped at step {in_epoch['step']} of an epoch of "
+                    f"{in_epoch['batches']} batches, where this run's epoch has {len(batches)}: "
+                    "expected the checkpoint's train data and batch_size"
+                )
+            rng.bit_generator.state = in_epoch["numpy_rng"]
+            done, loss_sum, acc_sum = in_epoch["step"], in_epoch["loss_sum"], in_epoch["acc_sum"]
+            steps_trained, recovered = in_epoch["steps_trained"], in_epoch["recovered"]
+            t_before, in_epoch = in_epoch["seconds"], None
+        for rows in batches[done:]:
             mine = distributed.shard(len(rows))
             longest = max(len(train.samples[r].path) for r in rows)
             draw = deviate = None
@@ -633,11 +678,27 @@ def train_planner(
             step += 1
             loss_sum += loss * len(rows)
             acc_sum += acc * len(rows)
+            done += 1
             log(
                 {"train/loss": loss, "train/accuracy": acc, "train/lr": sched.get_last_lr()[0]},
                 step,
             )
-        epoch_s = time.perf_counter() - t0
+            every = config.checkpoint_every
+            if every and done % every == 0 and done < len(batches):  # the epoch's end saves
+                progress = {
+                    "step": done,
+                    "batches": len(batches),
+                    "epoch_rng": epoch_rng,
+                    "loss_sum": loss_sum,
+                    "acc_sum": acc_sum,
+                    "steps_trained": steps_trained,
+                    "recovered": recovered,
+                    "seconds": t_before + time.perf_counter() - t0,
+                }
+                state = training_state(epoch, in_epoch=progress)
+                if distributed.is_main():
+                    save_planner_checkpoint(ckpt_dir / "last.pt", state)
+        epoch_s = t_before + time.perf_counter() - t0
         train_time += epoch_s
         scores = validate(model, val, config.batch_size) if distributed.is_main() else None
         metrics = {
@@ -651,23 +712,7 @@ def train_planner(
         }
         history.append(metrics)
         log({f"epoch/{k}": v for k, v in metrics.items() if k != "epoch"}, epoch)
-        state = planner_state(
-            model,
-            config.features,
-            extractor.digest,
-            config.map_kind,
-            vocab,
-            dataset=str(config.dataset),
-            epoch=epoch,
-            optimizer=opt.state_dict(),
-            scheduler=sched.state_dict(),
-            numpy_rng=rng.bit_generator.state,
-            torch_rng=torch.get_rng_state(),
-            history=history,
-        )
-        torch_rngs = distributed.gather(torch.get_rng_state())
-        if world > 1:
-            state["torch_rng_ranks"] = torch_rngs
+        state = training_state(epoch)
         if distributed.is_main():
             save_planner_checkpoint(ckpt_dir / "last.pt", state)
             if metrics[f"val_{key}"] >= max(h[f"val_{key}"] for h in history):
