@@ -69,7 +69,9 @@ def test_two_ranks_train_the_planner_like_one_process(recipe, torchrun, tmp_path
     runs = Path(load_recipe(recipe).runs_dir)
     assert main(["run", str(recipe)]) == 0
     (one,) = runs.glob("one-*")
-    done = torchrun("-m", "topovln", "run", str(recipe), "name=two", cwd=tmp_path)
+    # checkpoints inside the epoch too: every rank gathers its RNG state at steps 2 and 4
+    args = ["run", str(recipe), "name=two", "checkpoint_every=2"]
+    done = torchrun("-m", "topovln", *args, cwd=tmp_path)
     (two,) = runs.glob("two-*")  # rank 1 made no run directory of its own
     printed = [line for line in done.stdout.splitlines() if line.startswith(f"{two}:")]
     assert len(printed) == 1  # and printed nothing
