@@ -194,10 +194,15 @@ def test_goal_nodes_are_the_nodes_a_plan_may_end_at_and_succeed(dataset, train_c
         field = data.plan_goal_distances(row, np.arange(topo.num_nodes))  # SR's distances
         near = data.goal_nodes[row].numpy()
         assert near[sample.path[-1]] and ((field < radius) | ~near).all()
+        goal = np.asarray(sample.episode.goal_position)  # the field shared by the goal's samples
+        alone = data.grids[sample.episode.scene_id].near_distances(goal, topo.positions, radius)
+        assert (near == ((alone < radius) | (np.arange(topo.num_nodes) == sample.path[-1]))).all()
         # the grid distance runs at most 8 % long: every node well inside the radius is in
         assert near[field < radius / 1.08 - 0.1].all()
         sizes.append(near.sum())
     assert max(sizes) > 1
+    goals = {(s.episode.scene_id, s.episode.goal_position) for s in data.samples}
+    assert len(goals) < len(data)  # map kinds share their goal's field
     rows, batch = next(data.batches(4))
     marked = batch[keys.EXPERT_GOAL_NODES]
     assert marked.dtype == torch.bool and not (marked & ~batch[keys.MAP_NODE_MASK]).any()

@@ -185,7 +185,17 @@ class _Field:
     def vector(self, v: Any, path: str, n: int) -> list[float]:
         if not isinstance(v, list) or len(v) != n:
             raise self.fail(path, v, f"a list of {n} numbers")
+        if all(type(x) in (float, int) and math.isfinite(x) for x in v):  # no names to build
+            return [float(x) for x in v]
         return [self.number(x, f"{path}[{i}]") for i, x in enumerate(v)]
+
+    def integers(self, v: list, path: str, lo: int = 0) -> tuple[int, ...]:
+        """The items of list ``v`` as integers >= ``lo``; the first that is not fails, named by
+        its index."""
+        if not all(type(x) is int and x >= lo for x in v):  # names only for a failure
+            for i, x in enumerate(v):
+                self.integer(x, f"{path}[{i}]", lo)
+        return tuple(v)
 
     def position(self, v: Any, path: str) -> tuple[float, float]:
         return vlnce_to_world(self.vector(v, path, 3))
@@ -230,11 +240,7 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
             raise f.fail("info.node_paths", raw, "an object of map kind -> node list or null")
         for kind, nodes in raw.items():
             p = f"info.node_paths.{kind}"
-            node_paths[kind] = (
-                None
-                if nodes is None
-                else tuple(f.integer(n, f"{p}[{i}]", 0) for i, n in enumerate(f.items(nodes, p, 1)))
-            )
+            node_paths[kind] = None if nodes is None else f.integers(f.items(nodes, p, 1), p)
     if rounded_from is None and isinstance(info, dict) and ROUNDED_KEY in info:
         rounded_from = f.number(info[ROUNDED_KEY], f"info.{ROUNDED_KEY}")
     return Episode(
@@ -253,9 +259,7 @@ def episode_from_vlnce(d: Any, source: str, index: int) -> Episode:
             f.get(instruction, "instruction_text", "instruction.instruction_text"),
             "instruction.instruction_text",
         ),
-        instruction_tokens=tuple(
-            f.integer(t, f"instruction.instruction_tokens[{i}]", 0) for i, t in enumerate(tokens)
-        ),
+        instruction_tokens=f.integers(tokens, "instruction.instruction_tokens"),
         reference_path=f.path(f.get(d, "reference_path", "reference_path"), "reference_path", 2),
         geodesic_distance=f.number(
             f.get(info, "geodesic_distance", "info.geodesic_distance"),
@@ -272,7 +276,7 @@ def ground_truth_from_vlnce(d: Any, source: str, key: str) -> GroundTruth:
     f = _Field(source, f"episode {key}")
     locations = f.path(f.get(d, "locations", "locations"), "locations", 1)
     raw = f.items(f.get(d, "actions", "actions"), "actions", 1)
-    actions = tuple(f.integer(a, f"actions[{i}]", 0) for i, a in enumerate(raw))
+    actions = f.integers(raw, "actions")
     for i, a in enumerate(actions):
         if a >= N_ACTIONS:
             raise f.fail(f"actions[{i}]", a, f"an action 0..{N_ACTIONS - 1}")

@@ -157,7 +157,7 @@ class PlannerData:
                 )
         self._goal_dist: dict[int, dict[int, float]] = {}
         # bool [N] per sample when asked for: what collate puts under keys.EXPERT_GOAL_NODES
-        self.goal_nodes = [self.near_goal(r) for r in range(len(self))] if goal_nodes else None
+        self.goal_nodes = self.near_goals() if goal_nodes else None
         # int64 [N, N] per map when asked for (TopoMap.next_hops): keys.EXPERT_NEXT_HOP
         self.next_hops = (
             {k: torch.from_numpy(m.topo.next_hops()) for k, m in self.maps.items()}
@@ -188,15 +188,29 @@ class PlannerData:
             self._start_frame_cats[key] = torch.from_numpy(cats)
         return self._start_frame_cats[key]
 
-    def near_goal(self, row: int) -> torch.Tensor:
-        """bool [N]: the nodes of sample `row`'s map whose grid distance to the goal
+    def near_goals(self) -> list[torch.Tensor]:
+        """bool [N] per sample: the nodes of its map whose grid distance to the goal
         (NavGrid.near_distances, up to 8 % longer than the geodesic) is below the episode's goal
-        radius, and its path's last node (always)."""
-        sample, topo = self.samples[row], self.topo(row)
-        goal = np.asarray(sample.episode.goal_position, dtype=np.float64)
-        grid, radius = self.grids[sample.episode.scene_id], sample.episode.goal_radius
-        near = torch.from_numpy(grid.near_distances(goal, topo.positions, radius) < radius)
-        near[sample.path[-1]] = True
+        radius, and its path's last node (always). One distance field per goal: a path's
+        instructions and an episode's map kinds share theirs (six samples a goal in the
+        benchmarks), and the field is what loading a large split spends its time on."""
+        by_goal: dict[tuple[str, tuple[float, float], float], list[int]] = {}
+        for row, sample in enumerate(self.samples):
+            ep = sample.episode
+            by_goal.setdefault((ep.scene_id, ep.goal_position, ep.goal_radius), []).append(row)
+        near: list[torch.Tensor] = [torch.empty(0)] * len(self)
+        for (scene, goal, radius), rows in by_goal.items():
+            kinds = sorted({self.samples[r].kind for r in rows})
+            points = [self.maps[(scene, kind)].topo.positions for kind in kinds]
+            dist = self.grids[scene].near_distances(
+                np.asarray(goal, dtype=np.float64), np.concatenate(points), radius
+            )
+            cuts = np.cumsum([len(p) for p in points])[:-1]
+            of_kind = dict(zip(kinds, np.split(dist, cuts), strict=True))
+            for r in rows:
+                mask = torch.from_numpy(of_kind[self.samples[r].kind] < radius)  # its own copy
+                mask[self.samples[r].path[-1]] = True
+                near[r] = mask
         return near
 
     def collate(self, rows: Sequence[int]) -> TensorDict:
@@ -353,7 +367,7 @@ def load_planner_data(
 ) -> PlannerData:
     """The split's samples for `kinds` (only those in ``scenes`` where given), with cached node
     features from `extractor`; `goal_nodes` adds each sample's nodes near the goal
-    (`PlannerData.near_goal`) to its batches, `next_hops` its map's shortest-path next hops
+    (`PlannerData.near_goals`) to its batches, `next_hops` its map's shortest-path next hops
     (`TopoMap.next_hops`); `edge_frame` is the frame of their edge categories (the planner's
     `PlannerConfig.edge_frame`)."""
     missing = sorted(set(kinds) - set(source.kinds))
